@@ -1,0 +1,69 @@
+"""CartPole training throughput of `train` and of sweeps of 1, 8 and 64 members.
+
+    python benchmarks/cartpole_throughput.py [--members 1 8 64] [--chunks 5]
+
+Compile time is measured separately (AOT lower + compile of the chunk program); the run
+is timed over `--chunks` chunks of `--chunk-updates` updates after one warm-up chunk,
+with `block_until_ready` before each clock read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import jax.numpy as jnp  # noqa: E402
+from common import table, timed, write  # noqa: E402
+
+from rcpo_jax import Config  # noqa: E402
+from rcpo_jax.runner import compiled, stack_hyperparams  # noqa: E402
+
+
+def measure(config: Config, members: int, chunk_updates: int, chunks: int) -> dict:
+    init, run, compile_seconds = compiled(config, chunk_updates, members)
+    hp = stack_hyperparams([config.replace(seed=i) for i in range(members)])
+    state, _ = timed(lambda: init(hp))
+    n = jnp.int32(chunk_updates)
+    (state, _), warmup = timed(lambda: run(state, hp, n))
+    seconds = 0.0
+    for _ in range(chunks):
+        (state, _), dt = timed(lambda s=state: run(s, hp, n))
+        seconds += dt
+    steps = members * chunks * chunk_updates * config.batch_size
+    return {
+        "members": members,
+        "compile_s": compile_seconds,
+        "warmup_chunk_s": warmup,
+        "run_s": seconds,
+        "env_steps": steps,
+        "steps_per_s": steps / seconds,
+        "steps_per_s_per_member": steps / seconds / members,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--members", type=int, nargs="+", default=[1, 8, 64])
+    parser.add_argument("--chunk-updates", type=int, default=10)
+    parser.add_argument("--chunks", type=int, default=5)
+    parser.add_argument("--num-envs", type=int, default=8)
+    parser.add_argument("--out", default=None, help="results folder (default benchmarks/results)")
+    args = parser.parse_args()
+    config = Config(num_envs=args.num_envs, total_timesteps=args.num_envs * 128 * 500)
+    rows = [measure(config, m, args.chunk_updates, args.chunks) for m in args.members]
+    for row in rows:
+        row["speedup_vs_1"] = row["steps_per_s"] / rows[0]["steps_per_s"]
+    path = write(
+        "cartpole_throughput",
+        {"config": config.to_dict(), "chunk_updates": args.chunk_updates, "rows": rows},
+        args.out,
+    )
+    print(table(rows, ["members", "compile_s", "run_s", "steps_per_s", "speedup_vs_1"]))
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,72 @@
+"""Shared benchmark helpers: environment description, timing, tables, JSON output."""
+
+from __future__ import annotations
+
+import datetime
+import importlib.metadata
+import json
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import jax
+
+RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+
+
+def versions(packages: Sequence[str] = ("jax", "jaxlib", "flax", "optax", "mujoco", "mujoco-mjx",
+                                        "brax", "gymnasium", "numpy")) -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in packages:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def device() -> dict[str, Any]:
+    d = jax.devices()[0]
+    return {
+        "platform": d.platform,
+        "device_kind": d.device_kind,
+        "device_count": jax.device_count(),
+        "cpu_count": os.cpu_count(),
+        "processor": platform.processor() or platform.machine(),
+    }
+
+
+def timed(fn: Callable[[], Any]) -> tuple[Any, float]:
+    """Run fn, block on its result, return (result, seconds)."""
+    start = time.perf_counter()
+    out = jax.block_until_ready(fn())
+    return out, time.perf_counter() - start
+
+
+def table(rows: list[dict[str, Any]], columns: Sequence[str]) -> str:
+    def fmt(v):
+        if isinstance(v, float):
+            return f"{v:,.3g}" if abs(v) < 100 else f"{v:,.0f}"
+        return str(v)
+
+    cells = [[fmt(r.get(c, "")) for c in columns] for r in rows]
+    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(columns, widths, strict=True))]
+    lines += ["  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
+    return "\n".join(lines)
+
+
+def write(name: str, payload: dict[str, Any], out_dir: str | None = None) -> str:
+    """Write `payload` with device and versions to results/NAME-PLATFORM-DATE.json (never over)."""
+    out_dir = out_dir or RESULTS
+    os.makedirs(out_dir, exist_ok=True)
+    info = device()
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%dT%H%M%S")
+    kind = info["device_kind"].replace(" ", "_").lower() if info["platform"] == "gpu" else "cpu"
+    path = os.path.join(out_dir, f"{name}-{kind}-{stamp}.json")
+    data = {"benchmark": name, "date": stamp, "device": info, "versions": versions(), **payload}
+    with open(path, "x") as f:
+        json.dump(data, f, indent=1)
+    return path

@@ -1,0 +1,226 @@
+"""Config: one frozen dataclass, each field declared static or traced, validated on construction."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import jax.numpy as jnp
+from flax import struct
+
+ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
+CONSTRAINT_ESTIMATES = ("episodes", "rollout")
+
+
+def _static(default: Any, help: str) -> Any:
+    return dataclasses.field(default=default, metadata={"static": True, "help": help})
+
+
+def _traced(default: Any, help: str) -> Any:
+    return dataclasses.field(default=default, metadata={"static": False, "help": help})
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Everything a run needs. Static fields shape the program; traced fields are sweepable."""
+
+    # Static: they set shapes, loop counts or Python branches, so changing one recompiles.
+    env: str = _static("cartpole", "registered environment name (see rcpo_jax.envs.names())")
+    total_timesteps: int = _static(500_000, "environment steps per member (all envs together)")
+    num_envs: int = _static(8, "parallel environments per member")
+    num_steps: int = _static(128, "steps per environment in each rollout")
+    update_epochs: int = _static(4, "PPO epochs over each rollout")
+    num_minibatches: int = _static(4, "minibatches per epoch; must divide num_envs * num_steps")
+    hidden_sizes: tuple[int, ...] = _static((64, 64), "hidden layer widths of actor and critic")
+    activation: str = _static("tanh", f"hidden activation, one of {ACTIVATIONS}")
+    anneal_lr: bool = _static(True, "anneal actor and critic learning rates linearly to 0")
+    normalize_observations: bool = _static(False, "running mean/variance observation normalisation")
+    constraint_estimate: str = _static(
+        "episodes",
+        "C for the multiplier step: 'episodes' = mean over episodes finished in the rollout of "
+        "each episode's per-step average cost (the seed's); 'rollout' = mean cost over all "
+        "rollout steps",
+    )
+    # Traced: plain numbers inside the compiled program, so a sweep over them compiles once.
+    seed: int = _traced(0, "random seed (network init, env resets, sampling)")
+    actor_lr: float = _traced(2.5e-4, "actor (policy) Adam learning rate")
+    critic_lr: float = _traced(1e-3, "critic (value) Adam learning rate")
+    lagrange_lr: float = _traced(0.0, "multiplier learning rate; 0 keeps lambda fixed")
+    lagrange_init: float = _traced(0.0, "initial Lagrange multiplier lambda (>= 0)")
+    cost_limit: float = _traced(-2.0, "constraint threshold alpha: the run aims for C <= alpha")
+    gamma: float = _traced(0.99, "discount factor, in (0, 1]")
+    gae_lambda: float = _traced(0.95, "GAE trace parameter, in [0, 1]")
+    clip_eps: float = _traced(0.2, "PPO ratio clipping range (> 0)")
+    ent_coef: float = _traced(0.01, "entropy bonus coefficient (>= 0)")
+    vf_coef: float = _traced(0.5, "value loss coefficient (>= 0)")
+    max_grad_norm: float = _traced(0.5, "global gradient-norm clip over actor and critic (> 0)")
+    log_std_init: float = _traced(0.0, "initial log standard deviation of the Gaussian policy")
+
+    def __post_init__(self) -> None:
+        if isinstance(self.hidden_sizes, list):
+            object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
+        _validate(self)
+
+    def replace(self, **changes: Any) -> Config:
+        """A copy with some fields changed (validated)."""
+        unknown = sorted(set(changes) - set(field_names()))
+        if unknown:
+            raise ValueError(f"{unknown[0]}: not a Config field; fields are {field_names()}")
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def batch_size(self) -> int:
+        return self.num_envs * self.num_steps
+
+    @property
+    def minibatch_size(self) -> int:
+        return self.batch_size // self.num_minibatches
+
+    @property
+    def num_updates(self) -> int:
+        return self.total_timesteps // self.batch_size
+
+    def static_key(self) -> tuple:
+        """The static fields as a hashable key: two configs with the same key share a program."""
+        return tuple((name, getattr(self, name)) for name in static_field_names())
+
+    def hyperparams(self) -> HyperParams:
+        """The traced fields as arrays, ready to stack into a sweep."""
+        return HyperParams(
+            **{
+                name: jnp.asarray(
+                    getattr(self, name), jnp.uint32 if name == "seed" else jnp.float32
+                )
+                for name in traced_field_names()
+            }
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-friendly dict of every field."""
+        out = dataclasses.asdict(self)
+        out["hidden_sizes"] = list(self.hidden_sizes)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Config:
+        """Inverse of to_dict (unknown keys are an error)."""
+        unknown = sorted(set(data) - set(field_names()))
+        if unknown:
+            raise ValueError(f"{unknown[0]}: not a Config field; fields are {field_names()}")
+        data = dict(data)
+        if "hidden_sizes" in data:
+            data["hidden_sizes"] = tuple(data["hidden_sizes"])
+        return cls(**data)
+
+    @classmethod
+    def preset(cls, name: str, **changes: Any) -> Config:
+        """A named preset (see rcpo_jax.presets.PRESETS), optionally with fields changed."""
+        from rcpo_jax.presets import get
+
+        return get(name).replace(**changes)
+
+
+@struct.dataclass
+class HyperParams:
+    """The traced hyperparameters of one run; a sweep stacks them along a leading member axis."""
+
+    seed: Any
+    actor_lr: Any
+    critic_lr: Any
+    lagrange_lr: Any
+    lagrange_init: Any
+    cost_limit: Any
+    gamma: Any
+    gae_lambda: Any
+    clip_eps: Any
+    ent_coef: Any
+    vf_coef: Any
+    max_grad_norm: Any
+    log_std_init: Any
+
+
+def field_names() -> list[str]:
+    return [f.name for f in dataclasses.fields(Config)]
+
+
+def static_field_names() -> list[str]:
+    return [f.name for f in dataclasses.fields(Config) if f.metadata["static"]]
+
+
+def traced_field_names() -> list[str]:
+    return [f.name for f in dataclasses.fields(Config) if not f.metadata["static"]]
+
+
+def field_help() -> dict[str, str]:
+    return {f.name: f.metadata["help"] for f in dataclasses.fields(Config)}
+
+
+def _fail(name: str, allowed: str, value: Any) -> None:
+    raise ValueError(f"{name}: must be {allowed} (got {value!r})")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_positive_int(config: Config, name: str) -> None:
+    value = getattr(config, name)
+    if not _is_int(value) or value <= 0:
+        _fail(name, "a positive integer", value)
+
+
+def _check_real(config: Config, name: str, low: float, high: float, allowed: str, open_low=False):
+    value = getattr(config, name)
+    if not _is_real(value):
+        _fail(name, f"a finite number, {allowed}", value)
+    if value < low or value > high or (open_low and value == low):
+        _fail(name, allowed, value)
+
+
+def _validate(config: Config) -> None:
+    from rcpo_jax.envs import names as env_names
+
+    if config.env not in env_names():
+        _fail("env", f"one of {env_names()}", config.env)
+    for name in ("total_timesteps", "num_envs", "num_steps", "update_epochs", "num_minibatches"):
+        _check_positive_int(config, name)
+    if config.batch_size % config.num_minibatches:
+        raise ValueError(
+            f"num_minibatches: must divide num_envs * num_steps = {config.batch_size} "
+            f"(got {config.num_minibatches})"
+        )
+    if config.total_timesteps < config.batch_size:
+        raise ValueError(
+            f"total_timesteps: must be at least num_envs * num_steps = {config.batch_size} "
+            f"(got {config.total_timesteps})"
+        )
+    sizes = config.hidden_sizes
+    if not isinstance(sizes, tuple) or not sizes or not all(_is_int(s) and s > 0 for s in sizes):
+        _fail("hidden_sizes", "a non-empty tuple of positive integers", sizes)
+    if config.activation not in ACTIVATIONS:
+        _fail("activation", f"one of {ACTIVATIONS}", config.activation)
+    if config.constraint_estimate not in CONSTRAINT_ESTIMATES:
+        _fail("constraint_estimate", f"one of {CONSTRAINT_ESTIMATES}", config.constraint_estimate)
+    for name in ("anneal_lr", "normalize_observations"):
+        if not isinstance(getattr(config, name), bool):
+            _fail(name, "True or False", getattr(config, name))
+    if not _is_int(config.seed) or not 0 <= config.seed < 2**32:
+        _fail("seed", "an integer in [0, 2**32)", config.seed)
+    inf = math.inf
+    _check_real(config, "actor_lr", 0.0, inf, "> 0", open_low=True)
+    _check_real(config, "critic_lr", 0.0, inf, "> 0", open_low=True)
+    _check_real(config, "lagrange_lr", 0.0, inf, ">= 0")
+    _check_real(config, "lagrange_init", 0.0, inf, ">= 0")
+    _check_real(config, "cost_limit", -inf, inf, "finite")
+    _check_real(config, "gamma", 0.0, 1.0, "in (0, 1]", open_low=True)
+    _check_real(config, "gae_lambda", 0.0, 1.0, "in [0, 1]")
+    _check_real(config, "clip_eps", 0.0, inf, "> 0", open_low=True)
+    _check_real(config, "ent_coef", 0.0, inf, ">= 0")
+    _check_real(config, "vf_coef", 0.0, inf, ">= 0")
+    _check_real(config, "max_grad_norm", 0.0, inf, "> 0", open_low=True)
+    _check_real(config, "log_std_init", -inf, inf, "finite")

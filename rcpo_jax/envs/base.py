@@ -1,0 +1,132 @@
+"""The environment interface: a static env object, a Timestep pytree, auto-reset and episode stats.
+
+An environment implements two pure functions on its own state:
+
+    init(key) -> (env_state, obs)
+    transition(env_state, action) -> (env_state, obs, reward, cost, terminated)
+
+and `Env` supplies everything else in one place: `reset(key) -> Timestep` and
+`step(timestep, action) -> Timestep`, with truncation at `max_episode_steps`, episode
+statistics and auto-reset. The RNG key for resets travels inside the Timestep, so
+`step` takes no key. The cost is a named field of every Timestep, beside the reward.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, ClassVar
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+
+@struct.dataclass
+class EpisodeStats:
+    """Totals of one episode: return, cost sum and length."""
+
+    episode_return: jax.Array
+    episode_cost: jax.Array
+    episode_length: jax.Array
+
+    @classmethod
+    def zeros(cls) -> EpisodeStats:
+        return cls(jnp.float32(0.0), jnp.float32(0.0), jnp.int32(0))
+
+
+@struct.dataclass
+class Timestep:
+    """What one env step returns; everything is traced.
+
+    `obs` is the observation to act on next (after an auto-reset when the episode ended);
+    `final_obs` is the observation the transition produced, before any reset, which is what
+    a truncated episode bootstraps from. `episode` holds the running totals of the current
+    episode (zero right after a reset); `finished` holds the totals of the episode that
+    ended at this step and is meaningful only where `done`.
+    """
+
+    env_state: Any
+    obs: jax.Array
+    reward: jax.Array
+    cost: jax.Array
+    terminated: jax.Array
+    truncated: jax.Array
+    final_obs: jax.Array
+    episode: EpisodeStats
+    finished: EpisodeStats
+    key: jax.Array
+
+    @property
+    def done(self) -> jax.Array:
+        return jnp.logical_or(self.terminated, self.truncated)
+
+
+def tree_select(pred: jax.Array, on_true: Any, on_false: Any) -> Any:
+    """Elementwise `where` over two pytrees of the same structure, with a scalar predicate."""
+    return jax.tree.map(lambda a, b: jnp.where(pred, a, b), on_true, on_false)
+
+
+@dataclasses.dataclass(frozen=True)
+class Env:
+    """Base class of every environment. Subclasses are frozen dataclasses of static parameters."""
+
+    max_episode_steps: int = 1000
+
+    observation_size: ClassVar[int] = 0
+    action_size: ClassVar[int] = 0
+    discrete: ClassVar[bool] = False
+    default_cost_limit: ClassVar[float] = 0.0
+
+    def init(self, key: jax.Array) -> tuple[Any, jax.Array]:
+        """A fresh env state and its observation."""
+        raise NotImplementedError
+
+    def transition(self, env_state: Any, action: jax.Array) -> tuple[Any, jax.Array, ...]:
+        """One step: (env_state, obs, reward, cost, terminated)."""
+        raise NotImplementedError
+
+    def reset(self, key: jax.Array) -> Timestep:
+        """The first Timestep of an episode."""
+        key, init_key = jax.random.split(key)
+        env_state, obs = self.init(init_key)
+        zero = jnp.float32(0.0)
+        false = jnp.bool_(False)
+        return Timestep(
+            env_state=env_state,
+            obs=obs,
+            reward=zero,
+            cost=zero,
+            terminated=false,
+            truncated=false,
+            final_obs=obs,
+            episode=EpisodeStats.zeros(),
+            finished=EpisodeStats.zeros(),
+            key=key,
+        )
+
+    def step(self, timestep: Timestep, action: jax.Array) -> Timestep:
+        """Advance one step; a finished episode is auto-reset, its totals kept in `finished`."""
+        env_state, obs, reward, cost, terminated = self.transition(timestep.env_state, action)
+        reward = jnp.asarray(reward, jnp.float32)
+        cost = jnp.asarray(cost, jnp.float32)
+        episode = EpisodeStats(
+            episode_return=timestep.episode.episode_return + reward,
+            episode_cost=timestep.episode.episode_cost + cost,
+            episode_length=timestep.episode.episode_length + 1,
+        )
+        truncated = episode.episode_length >= self.max_episode_steps
+        done = jnp.logical_or(terminated, truncated)
+        key, reset_key = jax.random.split(timestep.key)
+        reset_state, reset_obs = self.init(reset_key)
+        return Timestep(
+            env_state=tree_select(done, reset_state, env_state),
+            obs=jnp.where(done, reset_obs, obs),
+            reward=reward,
+            cost=cost,
+            terminated=jnp.asarray(terminated, jnp.bool_),
+            truncated=truncated,
+            final_obs=obs,
+            episode=tree_select(done, EpisodeStats.zeros(), episode),
+            finished=episode,
+            key=key,
+        )

@@ -1,0 +1,98 @@
+"""Actor and critic MLPs, and the two policy heads (categorical, diagonal Gaussian)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+_ACTIVATIONS = {
+    "tanh": nn.tanh,
+    "relu": nn.relu,
+    "gelu": nn.gelu,
+    "silu": nn.silu,
+    "elu": nn.elu,
+}
+
+
+class MLP(nn.Module):
+    """Dense layers with orthogonal init (gain sqrt 2), then a linear output of `out_size`."""
+
+    hidden_sizes: Sequence[int]
+    activation: str
+    out_size: int
+    out_scale: float
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        act = _ACTIVATIONS[self.activation]
+        for width in self.hidden_sizes:
+            x = act(nn.Dense(width, kernel_init=nn.initializers.orthogonal(math.sqrt(2)))(x))
+        return nn.Dense(self.out_size, kernel_init=nn.initializers.orthogonal(self.out_scale))(x)
+
+
+class Actor(nn.Module):
+    """Policy network: logits `[..., A]` when discrete, else (mean `[..., A]`, log_std `[A]`)."""
+
+    hidden_sizes: Sequence[int]
+    activation: str
+    action_size: int
+    discrete: bool
+
+    @nn.compact
+    def __call__(self, obs: jax.Array):
+        out = MLP(self.hidden_sizes, self.activation, self.action_size, 0.01)(obs)
+        if self.discrete:
+            return out
+        # State-independent log-std; train.py sets its initial value from log_std_init.
+        log_std = self.param("log_std", nn.initializers.zeros, (self.action_size,))
+        return out, log_std
+
+
+class Critic(nn.Module):
+    """Value network: `[..., obs]` -> `[...]`."""
+
+    hidden_sizes: Sequence[int]
+    activation: str
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        return MLP(self.hidden_sizes, self.activation, 1, 1.0)(obs)[..., 0]
+
+
+def sample(key: jax.Array, dist, discrete: bool) -> jax.Array:
+    """Draw an action from the policy's output."""
+    if discrete:
+        return jax.random.categorical(key, dist)
+    mean, log_std = dist
+    return mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape, mean.dtype)
+
+
+def mode(dist, discrete: bool) -> jax.Array:
+    """The most likely action (for deterministic evaluation)."""
+    if discrete:
+        return jnp.argmax(dist, axis=-1)
+    return dist[0]
+
+
+def log_prob(dist, action: jax.Array, discrete: bool) -> jax.Array:
+    """Log-density of `action` under the policy output."""
+    if discrete:
+        logp = jax.nn.log_softmax(dist)
+        return jnp.take_along_axis(logp, action[..., None].astype(jnp.int32), axis=-1)[..., 0]
+    mean, log_std = dist
+    z = (action - mean) * jnp.exp(-log_std)
+    return jnp.sum(-0.5 * z**2 - log_std - 0.5 * math.log(2 * math.pi), axis=-1)
+
+
+def entropy(dist, discrete: bool) -> jax.Array:
+    """Entropy of the policy output."""
+    if discrete:
+        logp = jax.nn.log_softmax(dist)
+        return -jnp.sum(jnp.exp(logp) * logp, axis=-1)
+    mean, log_std = dist
+    per_dim = 0.5 + 0.5 * math.log(2 * math.pi) + log_std
+    return jnp.broadcast_to(jnp.sum(per_dim), mean.shape[:-1])

@@ -1,0 +1,174 @@
+"""PPO pieces: GAE, the clipped surrogate and value losses, and the epoch/minibatch update.
+
+Nothing here knows an environment or a multiplier: the trainer passes in penalized rewards.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from rcpo_jax import networks
+
+
+@struct.dataclass
+class Batch:
+    """One rollout's training data, `[T, B, ...]` (or flattened to `[N, ...]`)."""
+
+    obs: jax.Array
+    action: jax.Array
+    log_prob: jax.Array
+    value: jax.Array
+    advantage: jax.Array
+    returns: jax.Array
+
+
+@struct.dataclass
+class LossInfo:
+    """Per-update averages of the losses and diagnostics."""
+
+    policy_loss: jax.Array
+    value_loss: jax.Array
+    entropy: jax.Array
+    approx_kl: jax.Array
+    clip_fraction: jax.Array
+    grad_norm: jax.Array
+
+
+def gae(
+    rewards: jax.Array,
+    values: jax.Array,
+    next_values: jax.Array,
+    terminated: jax.Array,
+    done: jax.Array,
+    gamma: jax.Array,
+    gae_lambda: jax.Array,
+) -> tuple[jax.Array, jax.Array]:
+    """Generalised advantage estimates and returns over `[T, ...]` arrays.
+
+    `delta_t = r_t + gamma * next_values_t * (1 - terminated_t) - values_t`; the trace is cut
+    where `done_t` (terminated or truncated). `next_values_t` must be the value of the
+    observation the transition produced (the pre-reset `final_obs`), so a truncated step
+    bootstraps from it and a terminated one does not.
+    """
+    not_terminated = 1.0 - terminated.astype(rewards.dtype)
+    not_done = 1.0 - done.astype(rewards.dtype)
+    deltas = rewards + gamma * next_values * not_terminated - values
+
+    def backward(carry, inputs):
+        delta, keep = inputs
+        advantage = delta + gamma * gae_lambda * keep * carry
+        return advantage, advantage
+
+    _, advantages = jax.lax.scan(
+        backward, jnp.zeros_like(deltas[0]), (deltas, not_done), reverse=True
+    )
+    return advantages, advantages + values
+
+
+def policy_loss(
+    dist: Any,
+    batch: Batch,
+    clip_eps: jax.Array,
+    ent_coef: jax.Array,
+    discrete: bool,
+) -> tuple[jax.Array, tuple[jax.Array, ...]]:
+    """Clipped surrogate minus the entropy bonus on a minibatch `[N]` (advantages normalised)."""
+    log_prob = networks.log_prob(dist, batch.action, discrete)
+    log_ratio = log_prob - batch.log_prob
+    ratio = jnp.exp(log_ratio)
+    adv = batch.advantage
+    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps) * adv)
+    pg_loss = -surrogate.mean()
+    entropy = networks.entropy(dist, discrete).mean()
+    approx_kl = ((ratio - 1.0) - log_ratio).mean()
+    clip_fraction = (jnp.abs(ratio - 1.0) > clip_eps).mean()
+    return pg_loss - ent_coef * entropy, (pg_loss, entropy, approx_kl, clip_fraction)
+
+
+def value_loss(values: jax.Array, returns: jax.Array) -> jax.Array:
+    """Mean squared error of the critic, `[N]`."""
+    return jnp.mean((returns - values) ** 2)
+
+
+def adam(learning_rate: Callable[[jax.Array], jax.Array]) -> optax.GradientTransformation:
+    """Adam (eps 1e-5, as SB3 and PureJaxRL) with a learning-rate schedule of the step count."""
+    return optax.chain(
+        optax.scale_by_adam(eps=1e-5),
+        optax.scale_by_schedule(lambda count: -learning_rate(count)),
+    )
+
+
+@struct.dataclass
+class LearnerState:
+    """Parameters and optimizer states of actor and critic."""
+
+    actor_params: Any
+    critic_params: Any
+    actor_opt_state: Any
+    critic_opt_state: Any
+
+
+def make_update(
+    actor_apply: Callable,
+    critic_apply: Callable,
+    actor_tx: optax.GradientTransformation,
+    critic_tx: optax.GradientTransformation,
+    discrete: bool,
+    update_epochs: int,
+    num_minibatches: int,
+) -> Callable:
+    """Build `update(learner, batch, key, clip_eps, ent_coef, vf_coef, max_grad_norm)`.
+
+    The returned function runs `update_epochs` epochs of `num_minibatches` minibatches by
+    `lax.scan`, clipping the global gradient norm over actor and critic together (as SB3
+    does with its single optimizer) before each network's own Adam step.
+    """
+
+    def minibatch_step(learner: LearnerState, minibatch: Batch, hp):
+        clip_eps, ent_coef, vf_coef, max_grad_norm = hp
+
+        def loss_fn(actor_params, critic_params):
+            dist = actor_apply(actor_params, minibatch.obs)
+            actor_loss, aux = policy_loss(dist, minibatch, clip_eps, ent_coef, discrete)
+            v_loss = value_loss(critic_apply(critic_params, minibatch.obs), minibatch.returns)
+            return actor_loss + vf_coef * v_loss, (aux, v_loss)
+
+        grads, (aux, v_loss) = jax.grad(loss_fn, argnums=(0, 1), has_aux=True)(
+            learner.actor_params, learner.critic_params
+        )
+        grad_norm = optax.tree.norm(grads)
+        scale = jnp.minimum(1.0, max_grad_norm / (grad_norm + 1e-6))
+        actor_grads, critic_grads = jax.tree.map(lambda g: g * scale, grads)
+        actor_updates, actor_opt_state = actor_tx.update(actor_grads, learner.actor_opt_state)
+        critic_updates, critic_opt_state = critic_tx.update(critic_grads, learner.critic_opt_state)
+        learner = LearnerState(
+            actor_params=optax.apply_updates(learner.actor_params, actor_updates),
+            critic_params=optax.apply_updates(learner.critic_params, critic_updates),
+            actor_opt_state=actor_opt_state,
+            critic_opt_state=critic_opt_state,
+        )
+        pg_loss, entropy, approx_kl, clip_fraction = aux
+        return learner, LossInfo(pg_loss, v_loss, entropy, approx_kl, clip_fraction, grad_norm)
+
+    def update(learner: LearnerState, batch: Batch, key: jax.Array, *hp) -> tuple:
+        flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
+        size = flat.obs.shape[0]
+
+        def epoch(learner, epoch_key):
+            order = jax.random.permutation(epoch_key, size)
+            minibatches = jax.tree.map(
+                lambda x: x[order].reshape((num_minibatches, -1) + x.shape[1:]), flat
+            )
+            return jax.lax.scan(lambda ls, mb: minibatch_step(ls, mb, hp), learner, minibatches)
+
+        learner, info = jax.lax.scan(epoch, learner, jax.random.split(key, update_epochs))
+        return learner, jax.tree.map(jnp.mean, info)
+
+    return update

@@ -1,0 +1,76 @@
+"""Every invalid config raises ValueError naming the field, before anything compiles."""
+
+import math
+
+import pytest
+
+import rcpo_jax
+from rcpo_jax import Config
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("env", "pong"),
+        ("total_timesteps", 0),
+        ("total_timesteps", 100),
+        ("num_envs", -1),
+        ("num_envs", 2.5),
+        ("num_steps", 0),
+        ("update_epochs", 0),
+        ("num_minibatches", 3),
+        ("hidden_sizes", ()),
+        ("hidden_sizes", (64, 0)),
+        ("activation", "sigmoidish"),
+        ("anneal_lr", "yes"),
+        ("normalize_observations", 1),
+        ("constraint_estimate", "max"),
+        ("seed", -1),
+        ("seed", 1.5),
+        ("actor_lr", -1e-3),
+        ("actor_lr", 0.0),
+        ("actor_lr", math.nan),
+        ("critic_lr", math.inf),
+        ("lagrange_lr", -0.1),
+        ("lagrange_init", -1.0),
+        ("cost_limit", math.nan),
+        ("gamma", 0.0),
+        ("gamma", 1.01),
+        ("gae_lambda", -0.1),
+        ("clip_eps", 0.0),
+        ("ent_coef", -0.01),
+        ("vf_coef", -1.0),
+        ("max_grad_norm", 0.0),
+        ("log_std_init", math.inf),
+    ],
+)
+def test_invalid_field(field, value):
+    with pytest.raises(ValueError, match=f"^{field}: "):
+        Config().replace(**{field: value})
+
+
+def test_unknown_field():
+    with pytest.raises(ValueError, match="learning_rate: not a Config field"):
+        Config().replace(learning_rate=1e-3)
+
+
+def test_sweep_axis_errors_before_compiling():
+    config = Config(total_timesteps=2048)
+    with pytest.raises(ValueError, match="num_envs: is a static field"):
+        rcpo_jax.sweep(config, num_envs=[4, 8])
+    with pytest.raises(ValueError, match="sweep axes: must all have the same length"):
+        rcpo_jax.sweep(config, seed=[0, 1], actor_lr=[1e-3])
+    with pytest.raises(ValueError, match="gamma: must be in"):
+        rcpo_jax.sweep(config, gamma=[0.9, 1.5])
+    with pytest.raises(ValueError, match="seed: a sweep axis must be a non-empty list"):
+        rcpo_jax.sweep(config, seed=3)
+    with pytest.raises(ValueError, match="colour: not a Config field"):
+        rcpo_jax.sweep(config, colour=[1])
+
+
+def test_round_trip_and_preset():
+    config = Config.preset("cartpole-seed")
+    assert config.lagrange_lr == 0.05 and config.cost_limit == -2.0
+    assert Config.from_dict(config.to_dict()) == config
+    with pytest.raises(ValueError, match="preset: must be one of"):
+        Config.preset("mars")
