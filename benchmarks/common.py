@@ -16,8 +16,19 @@ import jax
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
 
-def versions(packages: Sequence[str] = ("jax", "jaxlib", "flax", "optax", "mujoco", "mujoco-mjx",
-                                        "brax", "gymnasium", "numpy")) -> dict[str, str]:
+def versions(
+    packages: Sequence[str] = (
+        "jax",
+        "jaxlib",
+        "flax",
+        "optax",
+        "mujoco",
+        "mujoco-mjx",
+        "brax",
+        "gymnasium",
+        "numpy",
+    ),
+) -> dict[str, str]:
     out = {"python": platform.python_version()}
     for name in packages:
         try:

@@ -18,7 +18,11 @@ _TYPES = {"int": int, "float": float, "str": str, "bool": bool}
 
 
 def _field_type(field: dataclasses.Field) -> str:
-    return str(field.type).split("[")[0]
+    """'int', 'float', 'str', 'bool' or 'tuple' (Optional[...] reads as its inner type)."""
+    return str(field.type).split("[")[0].split(" |")[0]
+
+
+_FIELDS = {f.name: f for f in dataclasses.fields(Config)}
 
 
 def add_config_flags(parser: argparse.ArgumentParser) -> None:
@@ -73,7 +77,7 @@ def parse_axes(specs: list[str], config: Config) -> dict[str, list[Any]]:
             raise ValueError(f"--sweep: expected NAME=V1,V2,... (got {spec!r})")
         if not hasattr(config, name):
             raise ValueError(f"{name}: not a Config field (in --sweep {spec!r})")
-        cast = type(getattr(config, name))
+        cast = _TYPES[_field_type(_FIELDS[name])]
         try:
             axes[name] = [cast(v) for v in values.split(",")]
         except ValueError:

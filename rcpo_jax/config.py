@@ -36,6 +36,11 @@ class Config:
     activation: str = _static("tanh", f"hidden activation, one of {ACTIVATIONS}")
     anneal_lr: bool = _static(True, "anneal actor and critic learning rates linearly to 0")
     normalize_observations: bool = _static(False, "running mean/variance observation normalisation")
+    normalize_rewards: bool = _static(
+        False,
+        "scale rewards by the running std of the discounted return (SB3 VecNormalize); "
+        "costs are never scaled",
+    )
     constraint_estimate: str = _static(
         "episodes",
         "C for the multiplier step: 'episodes' = mean over episodes finished in the rollout of "
@@ -48,7 +53,11 @@ class Config:
     critic_lr: float = _traced(1e-3, "critic (value) Adam learning rate")
     lagrange_lr: float = _traced(0.0, "multiplier learning rate; 0 keeps lambda fixed")
     lagrange_init: float = _traced(0.0, "initial Lagrange multiplier lambda (>= 0)")
-    cost_limit: float = _traced(-2.0, "constraint threshold alpha: the run aims for C <= alpha")
+    cost_limit: float | None = _traced(
+        None,
+        "constraint threshold alpha (per-step average cost): the run aims for C <= alpha; "
+        "None = the env's default (cartpole -2.0, halfcheetah 0.25, halfcheetah_velocity 0.025)",
+    )
     gamma: float = _traced(0.99, "discount factor, in (0, 1]")
     gae_lambda: float = _traced(0.95, "GAE trace parameter, in [0, 1]")
     clip_eps: float = _traced(0.2, "PPO ratio clipping range (> 0)")
@@ -85,14 +94,23 @@ class Config:
         """The static fields as a hashable key: two configs with the same key share a program."""
         return tuple((name, getattr(self, name)) for name in static_field_names())
 
+    @property
+    def effective_cost_limit(self) -> float:
+        """cost_limit, or the env's default when it is None."""
+        if self.cost_limit is not None:
+            return self.cost_limit
+        from rcpo_jax.envs import env_class
+
+        return env_class(self.env).default_cost_limit
+
     def hyperparams(self) -> HyperParams:
         """The traced fields as arrays, ready to stack into a sweep."""
+        values = {name: getattr(self, name) for name in traced_field_names()}
+        values["cost_limit"] = self.effective_cost_limit
         return HyperParams(
             **{
-                name: jnp.asarray(
-                    getattr(self, name), jnp.uint32 if name == "seed" else jnp.float32
-                )
-                for name in traced_field_names()
+                name: jnp.asarray(value, jnp.uint32 if name == "seed" else jnp.float32)
+                for name, value in values.items()
             }
         )
 
@@ -206,7 +224,7 @@ def _validate(config: Config) -> None:
         _fail("activation", f"one of {ACTIVATIONS}", config.activation)
     if config.constraint_estimate not in CONSTRAINT_ESTIMATES:
         _fail("constraint_estimate", f"one of {CONSTRAINT_ESTIMATES}", config.constraint_estimate)
-    for name in ("anneal_lr", "normalize_observations"):
+    for name in ("anneal_lr", "normalize_observations", "normalize_rewards"):
         if not isinstance(getattr(config, name), bool):
             _fail(name, "True or False", getattr(config, name))
     if not _is_int(config.seed) or not 0 <= config.seed < 2**32:
@@ -216,7 +234,8 @@ def _validate(config: Config) -> None:
     _check_real(config, "critic_lr", 0.0, inf, "> 0", open_low=True)
     _check_real(config, "lagrange_lr", 0.0, inf, ">= 0")
     _check_real(config, "lagrange_init", 0.0, inf, ">= 0")
-    _check_real(config, "cost_limit", -inf, inf, "finite")
+    if config.cost_limit is not None:
+        _check_real(config, "cost_limit", -inf, inf, "finite or None")
     _check_real(config, "gamma", 0.0, 1.0, "in (0, 1]", open_low=True)
     _check_real(config, "gae_lambda", 0.0, 1.0, "in [0, 1]")
     _check_real(config, "clip_eps", 0.0, inf, "> 0", open_low=True)

@@ -45,6 +45,11 @@ def update(stats: RunningStats, batch: jax.Array) -> RunningStats:
     return RunningStats(total, mean, m2)
 
 
+def scale(stats: RunningStats, x: jax.Array) -> jax.Array:
+    """`x / sqrt(var + 1e-8)`, clipped to [-10, 10] (no centring: for rewards)."""
+    return jnp.clip(x / jnp.sqrt(stats.variance + EPS), -CLIP, CLIP)
+
+
 def normalize(stats: RunningStats, obs: jax.Array) -> jax.Array:
     """`(obs - mean) / sqrt(var + 1e-8)`, clipped to [-10, 10]."""
     return jnp.clip((obs - stats.mean) / jnp.sqrt(stats.variance + EPS), -CLIP, CLIP)

@@ -1,11 +1,45 @@
-"""Named configurations: the seed's experiments and tuned variants."""
+"""Named configurations: the seed's experiments and tuned variants (`Config.preset(name)`)."""
 
 from __future__ import annotations
 
 from rcpo_jax.config import Config
 
+# The RL Zoo's PPO hyperparameters for HalfCheetah, which the seed ran in SB3: 512
+# transitions per rollout, minibatch 64, 20 epochs, constant lr 2.0633e-5, obs and reward
+# normalisation. SB3 gathered the 512 transitions from 1 env; here they come from
+# 64 envs x 8 steps, because MJX steps are latency-bound on a GPU (one env's 1M sequential
+# steps would take hours); 512 / 64 = 8 minibatches of 64.
+_HALFCHEETAH_SEED = dict(
+    env="halfcheetah",
+    total_timesteps=1_000_000,
+    num_envs=64,
+    num_steps=8,
+    update_epochs=20,
+    num_minibatches=8,
+    hidden_sizes=(256, 256),
+    activation="relu",
+    anneal_lr=False,
+    normalize_observations=True,
+    normalize_rewards=True,
+    actor_lr=2.0633e-5,
+    critic_lr=2.0633e-5,
+    clip_eps=0.1,
+    gamma=0.98,
+    gae_lambda=0.92,
+    ent_coef=4.01762e-4,
+    vf_coef=0.58096,
+    max_grad_norm=0.8,
+    log_std_init=-2.0,
+    cost_limit=0.25,
+    # HalfCheetah never terminates and its parallel envs truncate together every 1000 steps,
+    # so the seed's episode-based C would exist once every 1000 / num_steps rollouts (SB3's
+    # single env gave one about every other rollout). The rollout's mean per-step cost has the
+    # same expectation here (fixed-length episodes) and is there after every rollout.
+    constraint_estimate="rollout",
+)
+
 PRESETS: dict[str, dict] = {
-    # The library's default: plain PPO hyperparameters that learn CartPole in 500k steps.
+    # The library's defaults: plain PPO hyperparameters that learn CartPole in 500k steps.
     "cartpole": {},
     # The seed's CartPole example: cost = cart x-position, keep it below alpha = -2.
     "cartpole-seed": dict(
@@ -16,6 +50,28 @@ PRESETS: dict[str, dict] = {
         lagrange_lr=0.05,
         cost_limit=-2.0,
     ),
+    "halfcheetah-seed": _HALFCHEETAH_SEED,
+    # Same task, many more envs per member, for throughput; tuned so it still learns.
+    "halfcheetah-fast": {
+        **_HALFCHEETAH_SEED,
+        "num_envs": 256,
+        "num_steps": 16,
+        "update_epochs": 10,
+        "num_minibatches": 8,
+        "actor_lr": 3e-4,
+        "critic_lr": 3e-4,
+        "anneal_lr": True,
+        "clip_eps": 0.2,
+        "gamma": 0.99,
+        "gae_lambda": 0.95,
+        "log_std_init": -0.5,
+    },
+    # Safety-Gymnasium's SafetyHalfCheetahVelocity task: 25 per 1000 steps = 0.025 per step.
+    "halfcheetah-velocity-seed": {
+        **_HALFCHEETAH_SEED,
+        "env": "halfcheetah_velocity",
+        "cost_limit": 0.025,
+    },
 }
 
 

@@ -61,6 +61,8 @@ class TrainState:
     timestep: Timestep  # [num_envs]
     lagrange_multiplier: jax.Array
     obs_stats: normalize.RunningStats
+    reward_stats: normalize.RunningStats  # of the discounted return, for reward scaling
+    discounted_return: jax.Array  # [num_envs]
     last_episodes: LastEpisodes
     key: jax.Array
     update: jax.Array
@@ -76,7 +78,8 @@ class Rollout:
     action: jax.Array
     log_prob: jax.Array
     value: jax.Array
-    reward: jax.Array
+    reward: jax.Array  # as the env returned it
+    train_reward: jax.Array  # scaled when reward normalisation is on
     cost: jax.Array
     terminated: jax.Array
     done: jax.Array
@@ -165,22 +168,32 @@ def make_program(config: Config, chunk_updates: int | None = None) -> Program:
             timestep=timestep,
             lagrange_multiplier=jnp.asarray(hp.lagrange_init, jnp.float32),
             obs_stats=stats,
+            reward_stats=normalize.RunningStats.zeros(1),
+            discounted_return=jnp.zeros((num_envs,), jnp.float32),
             last_episodes=LastEpisodes(nan, nan, nan),
             key=key,
             update=jnp.int32(0),
             finite=jnp.bool_(True),
         )
 
-    def rollout(state: TrainState, key: jax.Array) -> tuple[Timestep, Rollout]:
+    def rollout(state: TrainState, key: jax.Array, gamma: jax.Array):
         learner, stats = state.learner, state.obs_stats
 
-        def env_step(timestep: Timestep, step_key: jax.Array):
+        def env_step(carry, step_key: jax.Array):
+            timestep, reward_stats, discounted_return = carry
             obs = observe(stats, timestep.obs)
             dist = actor.apply(learner.actor_params, obs)
             action = networks.sample(step_key, dist, discrete)
             log_prob = networks.log_prob(dist, action, discrete)
             value = critic.apply(learner.critic_params, obs)
             next_timestep = jax.vmap(env.step)(timestep, action)
+            train_reward = next_timestep.reward
+            if config.normalize_rewards:
+                # As SB3's VecNormalize: divide by the running std of the discounted return.
+                discounted_return = discounted_return * gamma + next_timestep.reward
+                reward_stats = normalize.update(reward_stats, discounted_return[:, None])
+                train_reward = normalize.scale(reward_stats, train_reward[:, None])[:, 0]
+                discounted_return = jnp.where(next_timestep.done, 0.0, discounted_return)
             record = Rollout(
                 obs=obs,
                 raw_obs=timestep.obs,
@@ -188,6 +201,7 @@ def make_program(config: Config, chunk_updates: int | None = None) -> Program:
                 log_prob=log_prob,
                 value=value,
                 reward=next_timestep.reward,
+                train_reward=train_reward,
                 cost=next_timestep.cost,
                 terminated=next_timestep.terminated,
                 done=next_timestep.done,
@@ -196,18 +210,19 @@ def make_program(config: Config, chunk_updates: int | None = None) -> Program:
                 episode_cost=next_timestep.finished.episode_cost,
                 episode_length=next_timestep.finished.episode_length,
             )
-            return next_timestep, record
+            return (next_timestep, reward_stats, discounted_return), record
 
-        return jax.lax.scan(env_step, state.timestep, jax.random.split(key, num_steps))
+        carry = (state.timestep, state.reward_stats, state.discounted_return)
+        return jax.lax.scan(env_step, carry, jax.random.split(key, num_steps))
 
     def update_step(state: TrainState, hp: HyperParams) -> tuple[TrainState, dict]:
         key, rollout_key, update_key = jax.random.split(state.key, 3)
-        timestep, traj = rollout(state, rollout_key)
+        (timestep, reward_stats, discounted_return), traj = rollout(state, rollout_key, hp.gamma)
 
         # Penalized GAE: the only place the multiplier touches the policy's learning signal.
         final_obs = observe(state.obs_stats, traj.final_obs)
         next_values = critic.apply(state.learner.critic_params, final_obs)
-        penalized = traj.reward - state.lagrange_multiplier * traj.cost
+        penalized = traj.train_reward - state.lagrange_multiplier * traj.cost
         advantages, returns = ppo.gae(
             penalized, traj.value, next_values, traj.terminated, traj.done, hp.gamma, hp.gae_lambda
         )
@@ -257,6 +272,8 @@ def make_program(config: Config, chunk_updates: int | None = None) -> Program:
             timestep=timestep,
             lagrange_multiplier=multiplier,
             obs_stats=stats,
+            reward_stats=reward_stats,
+            discounted_return=discounted_return,
             last_episodes=last,
             key=key,
             update=state.update + 1,

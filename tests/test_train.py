@@ -124,7 +124,7 @@ def test_rcpo_moves_the_cart_left():
     # While C > alpha the multiplier rises, every update that has an estimate.
     for i in (0, 1):
         rising = np.diff(lam[i]) > 0
-        above = constraint[i, 1:] > config.cost_limit
+        above = constraint[i, 1:] > config.effective_cost_limit
         np.testing.assert_array_equal(rising[above], True)
         assert lam[i, -1] > 1.0
     np.testing.assert_array_equal(lam[2:], 0.0)

@@ -29,6 +29,11 @@ def register(name: str, factory: Any) -> None:
     _REGISTRY[name] = factory
 
 
+def env_class(name: str) -> Any:
+    """The class (or factory) registered as `name`, without building it."""
+    return _resolve(name)
+
+
 def _resolve(name: str) -> Any:
     if name not in _REGISTRY:
         raise ValueError(f"env: must be one of {names()} (got {name!r})")
@@ -50,4 +55,4 @@ def make(name: str, **overrides: Any) -> Env:
     return factory(**overrides)
 
 
-__all__ = ["Env", "EpisodeStats", "Timestep", "make", "names", "register"]
+__all__ = ["Env", "EpisodeStats", "Timestep", "env_class", "make", "names", "register"]

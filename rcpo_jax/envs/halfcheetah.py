@@ -1,0 +1,135 @@
+"""HalfCheetah on MuJoCo MJX, as Gymnasium's HalfCheetah-v5, with a torque or a velocity cost.
+
+The model is Gymnasium's own `half_cheetah.xml` (its package data; the file HalfCheetah-v5
+loads), so the physics is the one the seed's and published results ran on. Only the
+solver's iteration counts are lowered for speed (see `solver_iterations`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+from typing import ClassVar
+
+import jax
+import jax.numpy as jnp
+
+from rcpo_jax.envs.base import Env
+
+
+def model_path() -> str:
+    """Gymnasium's HalfCheetah MJCF file."""
+    import gymnasium.envs.mujoco
+
+    return os.path.join(
+        os.path.dirname(gymnasium.envs.mujoco.__file__), "assets", "half_cheetah.xml"
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def load_model(solver_iterations: int, solver_ls_iterations: int):
+    """(MjModel, mjx.Model) with the given solver iteration counts, put on the device once."""
+    import mujoco
+    from mujoco import mjx
+
+    mj_model = mujoco.MjModel.from_xml_path(model_path())
+    mj_model.opt.iterations = solver_iterations
+    mj_model.opt.ls_iterations = solver_ls_iterations
+    with jax.ensure_compile_time_eval():  # concrete arrays even when first called in a trace
+        return mj_model, mjx.put_model(mj_model)
+
+
+@dataclasses.dataclass(frozen=True)
+class HalfCheetah(Env):
+    """Gymnasium HalfCheetah-v5 dynamics and reward; cost = mean |clipped action| (torque).
+
+    Actions are clipped to [-1, 1] before they are applied, and the control cost and the
+    torque cost are computed from the clipped action (what the motors received).
+    """
+
+    max_episode_steps: int = 1000
+    frame_skip: int = 5
+    forward_reward_weight: float = 1.0
+    ctrl_cost_weight: float = 0.1
+    reset_noise_scale: float = 0.1
+    # Gymnasium's XML leaves MuJoCo's defaults (Newton, 100 iterations, 50 line-search
+    # iterations); MJX runs every iteration of its fixed loops, so these are the speed knob.
+    solver_iterations: int = 4
+    solver_ls_iterations: int = 8
+
+    observation_size: ClassVar[int] = 17
+    action_size: ClassVar[int] = 6
+    discrete: ClassVar[bool] = False
+    default_cost_limit: ClassVar[float] = 0.25
+
+    def __post_init__(self) -> None:
+        load_model(self.solver_iterations, self.solver_ls_iterations)  # fail early, load once
+
+    @property
+    def model(self):
+        return load_model(self.solver_iterations, self.solver_ls_iterations)[1]
+
+    @property
+    def dt(self) -> float:
+        mj_model = load_model(self.solver_iterations, self.solver_ls_iterations)[0]
+        return float(mj_model.opt.timestep) * self.frame_skip
+
+    def init(self, key: jax.Array):
+        from mujoco import mjx
+
+        model = self.model
+        pos_key, vel_key = jax.random.split(key)
+        noise = self.reset_noise_scale
+        qpos = model.qpos0 + jax.random.uniform(pos_key, (model.nq,), jnp.float32, -noise, noise)
+        qvel = noise * jax.random.normal(vel_key, (model.nv,), jnp.float32)
+        data = mjx.make_data(model).replace(qpos=qpos, qvel=qvel)
+        return data, self.observe(data)
+
+    def observe(self, data) -> jax.Array:
+        return jnp.concatenate([data.qpos[1:], data.qvel]).astype(jnp.float32)
+
+    def physics_step(self, data, action: jax.Array):
+        """Apply `action` (already clipped) for `frame_skip` MuJoCo steps."""
+        from mujoco import mjx
+
+        model = self.model
+        data = data.replace(ctrl=action)
+        data, _ = jax.lax.scan(
+            lambda d, _: (mjx.step(model, d), None), data, length=self.frame_skip
+        )
+        return data
+
+    def transition(self, env_state, action: jax.Array):
+        action = jnp.clip(action, -1.0, 1.0)
+        x_before = env_state.qpos[0]
+        data = self.physics_step(env_state, action)
+        x_velocity = (data.qpos[0] - x_before) / self.dt
+        reward = self.forward_reward_weight * x_velocity - self.ctrl_cost_weight * jnp.sum(
+            jnp.square(action)
+        )
+        cost = self.cost(action, x_velocity)
+        return data, self.observe(data), reward, cost, jnp.bool_(False)
+
+    def cost(self, action: jax.Array, x_velocity: jax.Array) -> jax.Array:
+        """Average torque over the motors this step: mean of |clipped action|."""
+        return jnp.mean(jnp.abs(action))
+
+
+# Safety-Gymnasium's SafetyHalfCheetahVelocity threshold (m/s).
+VELOCITY_THRESHOLD = 3.2096
+
+
+@dataclasses.dataclass(frozen=True)
+class HalfCheetahVelocity(HalfCheetah):
+    """Same physics; cost 1 when the forward velocity exceeds 3.2096 m/s (Safety-Gymnasium).
+
+    Safety-Gymnasium's limit of 25 per 1000-step episode is 0.025 as a per-step average,
+    which is how this library states every cost limit.
+    """
+
+    velocity_threshold: float = VELOCITY_THRESHOLD
+    default_cost_limit: ClassVar[float] = 0.025
+
+    def cost(self, action: jax.Array, x_velocity: jax.Array) -> jax.Array:
+        return (x_velocity > self.velocity_threshold).astype(jnp.float32)
