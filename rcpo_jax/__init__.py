@@ -2,6 +2,7 @@
 
 from rcpo_jax import envs
 from rcpo_jax.config import Config, HyperParams
+from rcpo_jax.evaluate import evaluate, make_policy
 from rcpo_jax.runner import Result, sweep, train
 from rcpo_jax.train import make_program, make_train
 

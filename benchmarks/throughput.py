@@ -1,0 +1,272 @@
+"""Throughput, side by side in one process on one device: raw MJX, rcpo_jax, Brax PPO, CartPole peer.
+
+    python benchmarks/throughput.py [--sections cartpole halfcheetah brax]
+        [--members 1 8 32 128] [--envs-per-member 256] [--updates 4]
+
+- halfcheetah: for each sweep size M, raw MJX steps/s of this library's `halfcheetah` env at
+  the same total batch (M x envs per member, random actions, lax.scan, no learning), then
+  rcpo_jax training steps/s of an M-member sweep (`halfcheetah-fast` settings).
+- brax: `brax.training.agents.ppo.train` on Brax's `halfcheetah` (MJX backend) with the total
+  env count, rollout length, epochs, minibatches and networks of the first sweep size above
+  one member (default 8 x 256 = 2048 envs), against our sweep of that total batch and our
+  single run with that many envs. brax 0.14.2 calls `jax.device_put_replicated`, which
+  jax 0.11 removed: on one device a shim that stacks a leading axis of 1 stands in for it.
+- cartpole: rcpo_jax against the PureJaxRL-style peer in peer_ppo.py on gymnax CartPole-v1,
+  same env count, steps, epochs, minibatches and network, for 1 and 8 seeds.
+
+Every number: compile separate (AOT compile, or the first timed block for Brax), one warm-up
+chunk, then `--repeats` timed chunks with block_until_ready before each clock read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+from common import table, timed, write  # noqa: E402
+
+import rcpo_jax  # noqa: E402
+from rcpo_jax.runner import compiled, stack_hyperparams  # noqa: E402
+
+
+def train_sps(config: rcpo_jax.Config, members: int, updates: int, repeats: int) -> dict:
+    """Training steps/s (all members together) of an M-member sweep, compile separate."""
+    init, run, compile_s = compiled(config, updates, members)
+    hp = stack_hyperparams([config.replace(seed=i) for i in range(members)])
+    state = jax.block_until_ready(init(hp))
+    n = jnp.int32(updates)
+    (state, _), warmup_s = timed(lambda: run(state, hp, n))
+    best = []
+    for _ in range(repeats):
+        (state, _), dt = timed(lambda s=state: run(s, hp, n))
+        best.append(dt)
+    steps = members * updates * config.batch_size
+    seconds = sorted(best)[len(best) // 2]
+    return {
+        "compile_s": compile_s,
+        "warmup_s": warmup_s,
+        "chunk_s": seconds,
+        "steps_per_s": steps / seconds,
+    }
+
+
+def raw_env_sps(env_name: str, num_envs: int, num_steps: int, repeats: int) -> dict:
+    """Env steps/s of `num_envs` vmapped envs over a `num_steps` lax.scan, random actions."""
+    env = rcpo_jax.envs.make(env_name)
+
+    @jax.jit
+    def roll(timestep, key):
+        def body(ts, k):
+            if env.discrete:
+                a = jax.random.randint(k, (num_envs,), 0, env.action_size)
+            else:
+                a = jax.random.uniform(k, (num_envs, env.action_size), minval=-1, maxval=1)
+            return jax.vmap(env.step)(ts, a), None
+
+        return jax.lax.scan(body, timestep, jax.random.split(key, num_steps))[0]
+
+    ts = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
+    start = time.perf_counter()
+    compiled_roll = roll.lower(ts, jax.random.PRNGKey(1)).compile()
+    compile_s = time.perf_counter() - start
+    ts, warmup_s = timed(lambda: compiled_roll(ts, jax.random.PRNGKey(1)))
+    times = []
+    for i in range(repeats):
+        ts, dt = timed(lambda t=ts, i=i: compiled_roll(t, jax.random.PRNGKey(2 + i)))
+        times.append(dt)
+    seconds = sorted(times)[len(times) // 2]
+    return {
+        "compile_s": compile_s,
+        "steps_per_s": num_envs * num_steps / seconds,
+        "ms_per_step": 1e3 * seconds / num_steps,
+    }
+
+
+def halfcheetah_section(args) -> list[dict]:
+    base = rcpo_jax.Config.preset("halfcheetah-fast", num_envs=args.envs_per_member)
+    rows = []
+    for m in args.members:
+        batch = m * base.num_envs
+        raw = raw_env_sps("halfcheetah", batch, base.num_steps * args.updates, args.repeats)
+        ours = train_sps(base, m, args.updates, args.repeats)
+        rows.append(
+            {
+                "what": f"halfcheetah sweep {m} x {base.num_envs} envs",
+                "members": m,
+                "total_envs": batch,
+                "raw_mjx_sps": raw["steps_per_s"],
+                "raw_ms_per_step": raw["ms_per_step"],
+                "train_sps": ours["steps_per_s"],
+                "train_compile_s": ours["compile_s"],
+                "train_over_raw": ours["steps_per_s"] / raw["steps_per_s"],
+            }
+        )
+        print(table(rows[-1:], list(rows[-1])), flush=True)
+    one = rows[0]["train_sps"]
+    for row in rows:
+        row["scaling_vs_1_member"] = row["train_sps"] / one
+    return rows
+
+
+def _brax_shim() -> None:
+    if not hasattr(jax, "device_put_replicated"):
+
+        def device_put_replicated(x, devices):
+            if len(devices) != 1:
+                raise NotImplementedError("this shim covers one device only")
+            return jax.device_put(jax.tree.map(lambda a: jnp.asarray(a)[None], x), devices[0])
+
+        jax.device_put_replicated = device_put_replicated
+
+
+def brax_section(args, total_envs: int) -> list[dict]:
+    """Brax PPO at `total_envs`, and rcpo_jax single run and sweep at the same total batch."""
+    _brax_shim()
+    import functools
+
+    from brax import envs as brax_envs
+    from brax.training.agents.ppo import networks as ppo_networks
+    from brax.training.agents.ppo import train as ppo
+
+    cfg = rcpo_jax.Config.preset("halfcheetah-fast", num_envs=args.envs_per_member)
+    steps_per_update = total_envs * cfg.num_steps
+    updates_per_epoch = args.updates
+    # brax compiles its training epoch on the first two calls (seen on the CPU: 17 s each, then
+    # 0.5 s), so epochs 1-2 count as compile and the rest are timed.
+    num_evals = 3 + args.repeats
+    stamps = []
+
+    def progress(step, metrics):
+        stamps.append((time.perf_counter(), step))
+
+    env = brax_envs.get_environment("halfcheetah", backend="mjx")
+    network_factory = functools.partial(
+        ppo_networks.make_ppo_networks,
+        policy_hidden_layer_sizes=cfg.hidden_sizes,
+        value_hidden_layer_sizes=cfg.hidden_sizes,
+        activation=jax.nn.relu,
+    )
+    start = time.perf_counter()
+    ppo.train(
+        environment=env,
+        num_timesteps=(num_evals - 1) * updates_per_epoch * steps_per_update,
+        num_evals=num_evals,
+        run_evals=False,
+        episode_length=1000,
+        num_envs=total_envs,
+        unroll_length=cfg.num_steps,
+        batch_size=total_envs // cfg.num_minibatches,
+        num_minibatches=cfg.num_minibatches,
+        num_updates_per_batch=cfg.update_epochs,
+        learning_rate=cfg.actor_lr,
+        entropy_cost=cfg.ent_coef,
+        discounting=cfg.gamma,
+        gae_lambda=cfg.gae_lambda,
+        clipping_epsilon=cfg.clip_eps,
+        max_grad_norm=cfg.max_grad_norm,
+        normalize_observations=True,
+        network_factory=network_factory,
+        progress_fn=progress,
+        seed=0,
+    )
+    (t_first, s_first), (t_last, s_last) = stamps[1], stamps[-1]
+    brax_sps = (s_last - s_first) / (t_last - t_first)
+    rows = [
+        {
+            "what": f"brax ppo {total_envs} envs",
+            "total_envs": total_envs,
+            "train_sps": brax_sps,
+            "compile_s": t_first - start,
+        }
+    ]
+    single = train_sps(cfg.replace(num_envs=total_envs), 1, args.updates, args.repeats)
+    rows.append(
+        {
+            "what": f"rcpo_jax single run {total_envs} envs",
+            "total_envs": total_envs,
+            "train_sps": single["steps_per_s"],
+            "compile_s": single["compile_s"],
+        }
+    )
+    members = total_envs // cfg.num_envs
+    swept = train_sps(cfg, members, args.updates, args.repeats)
+    rows.append(
+        {
+            "what": f"rcpo_jax sweep {members} x {cfg.num_envs} envs",
+            "total_envs": total_envs,
+            "train_sps": swept["steps_per_s"],
+            "compile_s": swept["compile_s"],
+        }
+    )
+    for row in rows:
+        row["vs_brax"] = row["train_sps"] / brax_sps
+    return rows
+
+
+def cartpole_section(args) -> list[dict]:
+    import peer_ppo
+
+    rows = []
+    config = rcpo_jax.Config(total_timesteps=8 * 128 * 1000)
+    updates = args.cartpole_updates
+    for members in (1, 8):
+        ours = train_sps(config, members, updates, args.repeats)
+        peer_fn = peer_ppo.make_train(total_timesteps=updates * config.batch_size)
+        keys = jax.random.split(jax.random.PRNGKey(0), members)
+        peer = jax.jit(jax.vmap(peer_fn))
+        start = time.perf_counter()
+        peer_compiled = peer.lower(keys).compile()
+        peer_compile = time.perf_counter() - start
+        _, _ = timed(lambda: peer_compiled(keys))
+        times = [timed(lambda: peer_compiled(keys))[1] for _ in range(args.repeats)]
+        peer_s = sorted(times)[len(times) // 2]
+        peer_sps = members * updates * config.batch_size / peer_s
+        rows.append(
+            {
+                "what": f"cartpole {members} member(s)",
+                "members": members,
+                "rcpo_jax_sps": ours["steps_per_s"],
+                "peer_sps": peer_sps,
+                "ratio": ours["steps_per_s"] / peer_sps,
+                "rcpo_jax_compile_s": ours["compile_s"],
+                "peer_compile_s": peer_compile,
+            }
+        )
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sections", nargs="+", default=["cartpole", "halfcheetah", "brax"])
+    parser.add_argument("--members", type=int, nargs="+", default=[1, 8, 32, 128])
+    parser.add_argument("--envs-per-member", type=int, default=256)
+    parser.add_argument("--updates", type=int, default=4, help="updates per timed chunk")
+    parser.add_argument("--cartpole-updates", type=int, default=50)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--brax-envs", type=int, default=None, help="default: 8 x envs/member")
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+
+    results = {}
+    if "cartpole" in args.sections:
+        results["cartpole"] = cartpole_section(args)
+        print(table(results["cartpole"], list(results["cartpole"][0])), flush=True)
+    if "halfcheetah" in args.sections:
+        results["halfcheetah"] = halfcheetah_section(args)
+    if "brax" in args.sections:
+        results["brax"] = brax_section(args, args.brax_envs or 8 * args.envs_per_member)
+    path = write("throughput", {"args": vars(args), "results": results}, args.out)
+    for name, rows in results.items():
+        print(f"\n[{name}]")
+        print(table(rows, list(rows[0])))
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

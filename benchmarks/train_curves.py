@@ -1,0 +1,107 @@
+"""Train a preset (optionally a vmapped sweep) and record learning curves, wall and compile time.
+
+    python benchmarks/train_curves.py --preset halfcheetah-fast \
+        --sweep seed=0,1 --sweep actor_lr=3e-4,1e-3 [--set total_timesteps=1000000] \
+        [--eval-episodes 10] [--name NAME] [--out DIR]
+
+Every member's curves (timesteps, training-episode return, per-step cost, multiplier) go to
+JSON, with the config, device and versions; after training each member is evaluated on
+`--eval-episodes` fresh episodes with the deterministic policy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import numpy as np  # noqa: E402
+from common import table, write  # noqa: E402
+
+import rcpo_jax  # noqa: E402
+from rcpo_jax.cli import parse_axes  # noqa: E402
+
+CURVES = ("timesteps", "episode_return", "episode_cost", "rollout_cost", "lagrange_multiplier")
+
+
+def parse_sets(specs: list[str], config: rcpo_jax.Config) -> rcpo_jax.Config:
+    changes = {k: v[0] for k, v in parse_axes(specs, config).items()}
+    if "hidden_sizes" in changes:
+        raise ValueError("--set hidden_sizes: not supported here; use a preset")
+    return config.replace(**changes)
+
+
+def curves(metrics: dict[str, np.ndarray], max_points: int) -> dict[str, list]:
+    """Curves subsampled to at most max_points per member (the last update always kept)."""
+    updates = metrics["timesteps"].shape[-1]
+    idx = np.unique(
+        np.append(np.linspace(0, updates - 1, max_points).round().astype(int), updates - 1)
+    )
+    return {k: np.asarray(metrics[k])[..., idx].tolist() for k in CURVES}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", required=True)
+    parser.add_argument("--sweep", action="append", default=[], metavar="NAME=V1,V2")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--max-points", type=int, default=200)
+    parser.add_argument("--chunk-updates", type=int, default=None)
+    parser.add_argument("--name", default=None)
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+
+    config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
+    axes = parse_axes(args.sweep, config) if args.sweep else {"seed": [config.seed]}
+    start = time.perf_counter()
+    result = rcpo_jax.sweep(config, chunk_updates=args.chunk_updates, progress=True, **axes)
+    wall = time.perf_counter() - start
+    rows = []
+    for i in range(result.num_members):
+        member = result.member(i)
+        ev = (
+            rcpo_jax.evaluate(member, num_episodes=args.eval_episodes) if args.eval_episodes else {}
+        )
+        m = member.metrics
+        rows.append(
+            {
+                **{k: v[i] for k, v in result.axes.items()},
+                "train_return": float(m["episode_return"][-1]),
+                "train_cost": float(m["episode_cost"][-1]),
+                "rollout_cost_last10": float(np.mean(m["rollout_cost"][-10:])),
+                "lambda": float(m["lagrange_multiplier"][-1]),
+                **{f"eval_{k}": v for k, v in ev.items() if k != "episodes"},
+            }
+        )
+    steps = result.num_members * config.num_updates * config.batch_size
+    timing = {
+        "wall_s": wall,
+        "compile_s": result.compile_seconds,
+        "run_s": result.run_seconds,
+        "env_steps": steps,
+        "steps_per_s": steps / result.run_seconds,
+    }
+    path = write(
+        args.name or f"curves-{args.preset}",
+        {
+            "preset": args.preset,
+            "config": config.to_dict(),
+            "axes": result.axes,
+            "eval_episodes": args.eval_episodes,
+            "timing": timing,
+            "final": rows,
+            "curves": curves(result.metrics, args.max_points),
+        },
+        args.out,
+    )
+    print(table(rows, list(rows[0])))
+    print(table([timing], list(timing)))
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

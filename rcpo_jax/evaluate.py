@@ -1,0 +1,100 @@
+"""Policies from trained parameters, and evaluation episodes."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rcpo_jax import networks, normalize
+from rcpo_jax.config import Config
+from rcpo_jax.envs.base import Env
+
+
+def make_policy(config: Config, params: dict[str, Any], env: Env | None = None) -> Callable:
+    """`policy(obs [..., obs], key=None) -> action`: the mode when key is None, else a sample."""
+    from rcpo_jax.train import make_env, make_networks
+
+    env = env or make_env(config)
+    actor, _ = make_networks(config, env)
+    stats = params["obs_stats"]
+
+    def policy(obs: jax.Array, key: jax.Array | None = None) -> jax.Array:
+        if config.normalize_observations:
+            obs = normalize.normalize(stats, obs)
+        dist = actor.apply(params["actor"], obs)
+        if key is None:
+            return networks.mode(dist, env.discrete)
+        return networks.sample(key, dist, env.discrete)
+
+    return policy
+
+
+def evaluate(
+    result_or_params: Any,
+    config: Config | None = None,
+    num_episodes: int = 10,
+    deterministic: bool = True,
+    seed: int = 0,
+    env: Env | None = None,
+) -> dict[str, float]:
+    """Run `num_episodes` full episodes in parallel; mean/std of return, cost, per-step cost.
+
+    Pass a Result (single run), or params with their config. The cost is reported as the
+    episode's cost sum and as its per-step average (the quantity the constraint limits).
+    """
+    if hasattr(result_or_params, "params"):
+        if result_or_params.is_sweep:
+            raise ValueError("evaluate: pass one member (result.member(i)), not a whole sweep")
+        config = config or result_or_params.config
+        params = result_or_params.params
+    else:
+        params = result_or_params
+        if config is None:
+            raise ValueError("config: evaluate(params, ...) needs the Config the params came from")
+    if not isinstance(num_episodes, int) or num_episodes <= 0:
+        raise ValueError(f"num_episodes: must be a positive integer (got {num_episodes!r})")
+    from rcpo_jax.train import make_env
+
+    env = env or make_env(config)
+    policy = make_policy(config, params, env)
+    stats = _run_episodes(env, policy, num_episodes, deterministic, seed)
+    ret, cost, length = (np.asarray(x, np.float64) for x in stats)
+    per_step = cost / np.maximum(length, 1)
+    return {
+        "episodes": num_episodes,
+        "return_mean": float(ret.mean()),
+        "return_std": float(ret.std()),
+        "cost_mean": float(cost.mean()),
+        "cost_per_step_mean": float(per_step.mean()),
+        "cost_per_step_std": float(per_step.std()),
+        "length_mean": float(length.mean()),
+    }
+
+
+def _run_episodes(env: Env, policy: Callable, num_episodes: int, deterministic: bool, seed: int):
+    @jax.jit
+    def run(key):
+        reset_key, act_key = jax.random.split(key)
+        timestep = jax.vmap(env.reset)(jax.random.split(reset_key, num_episodes))
+        zeros = jnp.zeros(num_episodes, jnp.float32)
+        init = (timestep, zeros, zeros, zeros, jnp.zeros(num_episodes, bool))
+
+        def body(carry, step_key):
+            timestep, ret, cost, length, finished = carry
+            action = policy(timestep.obs, None if deterministic else step_key)
+            timestep = jax.vmap(env.step)(timestep, action)
+            first_end = timestep.done & ~finished
+            ret = jnp.where(first_end, timestep.finished.episode_return, ret)
+            cost = jnp.where(first_end, timestep.finished.episode_cost, cost)
+            length = jnp.where(first_end, timestep.finished.episode_length, length)
+            return (timestep, ret, cost, length, finished | timestep.done), None
+
+        keys = jax.random.split(act_key, env.max_episode_steps)
+        (_, ret, cost, length, _), _ = jax.lax.scan(body, init, keys)
+        return ret, cost, length
+
+    return run(jax.random.PRNGKey(seed))
