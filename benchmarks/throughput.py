@@ -1,4 +1,4 @@
-"""Throughput, side by side in one process on one device: raw MJX, rcpo_jax, Brax PPO, CartPole peer.
+"""Throughput side by side, one process, one device: raw MJX, rcpo_jax, Brax PPO, CartPole peer.
 
     python benchmarks/throughput.py [--sections cartpole halfcheetah brax]
         [--members 1 8 32 128] [--envs-per-member 256] [--updates 4]
@@ -223,8 +223,12 @@ def cartpole_section(args) -> list[dict]:
         start = time.perf_counter()
         peer_compiled = peer.lower(keys).compile()
         peer_compile = time.perf_counter() - start
-        _, _ = timed(lambda: peer_compiled(keys))
-        times = [timed(lambda: peer_compiled(keys))[1] for _ in range(args.repeats)]
+
+        def call(fn=peer_compiled, keys=keys):
+            return fn(keys)
+
+        timed(call)  # warm-up
+        times = [timed(call)[1] for _ in range(args.repeats)]
         peer_s = sorted(times)[len(times) // 2]
         peer_sps = members * updates * config.batch_size / peer_s
         rows.append(

@@ -13,6 +13,8 @@ __all__ = [
     "HyperParams",
     "Result",
     "envs",
+    "evaluate",
+    "make_policy",
     "make_program",
     "make_train",
     "sweep",
