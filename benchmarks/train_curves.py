@@ -43,6 +43,65 @@ def curves(metrics: dict[str, np.ndarray], max_points: int) -> dict[str, list]:
     return {k: np.asarray(metrics[k])[..., idx].tolist() for k in CURVES}
 
 
+def run(
+    preset: str,
+    config: rcpo_jax.Config,
+    axes: dict[str, list],
+    *,
+    eval_episodes: int = 10,
+    name: str | None = None,
+    out: str | None = None,
+    max_points: int = 200,
+    chunk_updates: int | None = None,
+) -> tuple[str, dict]:
+    """Train the sweep, evaluate every member, write JSON; returns (path, payload)."""
+    start = time.perf_counter()
+    result = rcpo_jax.sweep(config, chunk_updates=chunk_updates, progress=True, **axes)
+    wall = time.perf_counter() - start
+    evals = [{}] * result.num_members
+    eval_s = 0.0
+    if eval_episodes:
+        start = time.perf_counter()
+        evals = rcpo_jax.evaluate(result, num_episodes=eval_episodes)
+        eval_s = time.perf_counter() - start
+    rows = []
+    for i in range(result.num_members):
+        m = result.member(i).metrics
+        rows.append(
+            {
+                **{k: v[i] for k, v in result.axes.items()},
+                "train_return": float(m["episode_return"][-1]),
+                "train_cost": float(m["episode_cost"][-1]),
+                "rollout_cost_last10": float(np.mean(m["rollout_cost"][-10:])),
+                "lambda": float(m["lagrange_multiplier"][-1]),
+                **{f"eval_{k}": v for k, v in evals[i].items() if k != "episodes"},
+            }
+        )
+    steps = result.num_members * config.num_updates * config.batch_size
+    timing = {
+        "wall_s": wall,
+        "compile_s": result.compile_seconds,
+        "run_s": result.run_seconds,
+        "env_steps": steps,
+        "steps_per_s": steps / result.run_seconds,
+        "eval_s": eval_s,
+    }
+    payload = {
+        "preset": preset,
+        "config": config.to_dict(),
+        "axes": result.axes,
+        "eval_episodes": eval_episodes,
+        "timing": timing,
+        "final": rows,
+        "curves": curves(result.metrics, max_points),
+    }
+    path = write(name or f"curves-{preset}", payload, out)
+    print(table(rows, list(rows[0])))
+    print(table([timing], list(timing)))
+    print(f"wrote {path}")
+    return path, payload
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", required=True)
@@ -54,53 +113,18 @@ def main() -> None:
     parser.add_argument("--name", default=None)
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
-
     config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
     axes = parse_axes(args.sweep, config) if args.sweep else {"seed": [config.seed]}
-    start = time.perf_counter()
-    result = rcpo_jax.sweep(config, chunk_updates=args.chunk_updates, progress=True, **axes)
-    wall = time.perf_counter() - start
-    rows = []
-    for i in range(result.num_members):
-        member = result.member(i)
-        ev = (
-            rcpo_jax.evaluate(member, num_episodes=args.eval_episodes) if args.eval_episodes else {}
-        )
-        m = member.metrics
-        rows.append(
-            {
-                **{k: v[i] for k, v in result.axes.items()},
-                "train_return": float(m["episode_return"][-1]),
-                "train_cost": float(m["episode_cost"][-1]),
-                "rollout_cost_last10": float(np.mean(m["rollout_cost"][-10:])),
-                "lambda": float(m["lagrange_multiplier"][-1]),
-                **{f"eval_{k}": v for k, v in ev.items() if k != "episodes"},
-            }
-        )
-    steps = result.num_members * config.num_updates * config.batch_size
-    timing = {
-        "wall_s": wall,
-        "compile_s": result.compile_seconds,
-        "run_s": result.run_seconds,
-        "env_steps": steps,
-        "steps_per_s": steps / result.run_seconds,
-    }
-    path = write(
-        args.name or f"curves-{args.preset}",
-        {
-            "preset": args.preset,
-            "config": config.to_dict(),
-            "axes": result.axes,
-            "eval_episodes": args.eval_episodes,
-            "timing": timing,
-            "final": rows,
-            "curves": curves(result.metrics, args.max_points),
-        },
-        args.out,
+    run(
+        args.preset,
+        config,
+        axes,
+        eval_episodes=args.eval_episodes,
+        name=args.name,
+        out=args.out,
+        max_points=args.max_points,
+        chunk_updates=args.chunk_updates,
     )
-    print(table(rows, list(rows[0])))
-    print(table([timing], list(timing)))
-    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

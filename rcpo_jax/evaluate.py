@@ -40,17 +40,18 @@ def evaluate(
     deterministic: bool = True,
     seed: int = 0,
     env: Env | None = None,
-) -> dict[str, float]:
+) -> dict[str, float] | list[dict[str, float]]:
     """Run `num_episodes` full episodes in parallel; mean/std of return, cost, per-step cost.
 
-    Pass a Result (single run), or params with their config. The cost is reported as the
-    episode's cost sum and as its per-step average (the quantity the constraint limits).
+    Pass a Result, or params with their config. For a sweep Result every member is evaluated
+    in one vmapped program and a list (one dict per member) comes back. The cost is reported
+    as the episode's cost sum and as its per-step average (what the constraint limits).
     """
+    members = None
     if hasattr(result_or_params, "params"):
-        if result_or_params.is_sweep:
-            raise ValueError("evaluate: pass one member (result.member(i)), not a whole sweep")
         config = config or result_or_params.config
         params = result_or_params.params
+        members = result_or_params.num_members if result_or_params.is_sweep else None
     else:
         params = result_or_params
         if config is None:
@@ -60,8 +61,18 @@ def evaluate(
     from rcpo_jax.train import make_env
 
     env = env or make_env(config)
-    policy = make_policy(config, params, env)
-    stats = _run_episodes(env, policy, num_episodes, deterministic, seed)
+
+    def episodes(params):
+        policy = make_policy(config, params, env)
+        return _run_episodes(env, policy, num_episodes, deterministic, jax.random.PRNGKey(seed))
+
+    if members is None:
+        return _summary(jax.jit(episodes)(params), num_episodes)
+    stats = jax.jit(jax.vmap(episodes))(params)
+    return [_summary([x[i] for x in stats], num_episodes) for i in range(members)]
+
+
+def _summary(stats, num_episodes: int) -> dict[str, float]:
     ret, cost, length = (np.asarray(x, np.float64) for x in stats)
     per_step = cost / np.maximum(length, 1)
     return {
@@ -75,26 +86,23 @@ def evaluate(
     }
 
 
-def _run_episodes(env: Env, policy: Callable, num_episodes: int, deterministic: bool, seed: int):
-    @jax.jit
-    def run(key):
-        reset_key, act_key = jax.random.split(key)
-        timestep = jax.vmap(env.reset)(jax.random.split(reset_key, num_episodes))
-        zeros = jnp.zeros(num_episodes, jnp.float32)
-        init = (timestep, zeros, zeros, zeros, jnp.zeros(num_episodes, bool))
+def _run_episodes(env: Env, policy: Callable, num_episodes: int, deterministic: bool, key):
+    """Episode return, cost sum and length `[num_episodes]` (first episode of each env)."""
+    reset_key, act_key = jax.random.split(key)
+    timestep = jax.vmap(env.reset)(jax.random.split(reset_key, num_episodes))
+    zeros = jnp.zeros(num_episodes, jnp.float32)
+    init = (timestep, zeros, zeros, zeros, jnp.zeros(num_episodes, bool))
 
-        def body(carry, step_key):
-            timestep, ret, cost, length, finished = carry
-            action = policy(timestep.obs, None if deterministic else step_key)
-            timestep = jax.vmap(env.step)(timestep, action)
-            first_end = timestep.done & ~finished
-            ret = jnp.where(first_end, timestep.finished.episode_return, ret)
-            cost = jnp.where(first_end, timestep.finished.episode_cost, cost)
-            length = jnp.where(first_end, timestep.finished.episode_length, length)
-            return (timestep, ret, cost, length, finished | timestep.done), None
+    def body(carry, step_key):
+        timestep, ret, cost, length, finished = carry
+        action = policy(timestep.obs, None if deterministic else step_key)
+        timestep = jax.vmap(env.step)(timestep, action)
+        first_end = timestep.done & ~finished
+        ret = jnp.where(first_end, timestep.finished.episode_return, ret)
+        cost = jnp.where(first_end, timestep.finished.episode_cost, cost)
+        length = jnp.where(first_end, timestep.finished.episode_length, length)
+        return (timestep, ret, cost, length, finished | timestep.done), None
 
-        keys = jax.random.split(act_key, env.max_episode_steps)
-        (_, ret, cost, length, _), _ = jax.lax.scan(body, init, keys)
-        return ret, cost, length
-
-    return run(jax.random.PRNGKey(seed))
+    keys = jax.random.split(act_key, env.max_episode_steps)
+    (_, ret, cost, length, _), _ = jax.lax.scan(body, init, keys)
+    return ret, cost, length

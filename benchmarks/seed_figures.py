@@ -1,0 +1,51 @@
+"""Figures in the seed's layout from a reproduce_* JSON (see reproduce_halfcheetah.py)."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+from rcpo_jax.plotting import group_labels, plot_panels
+
+
+def plot_seed_figure(json_path: str, kind: str) -> list[str]:
+    """Return + cost figure and, for RCPO members, a lambda figure; PNGs beside the JSON."""
+    with open(json_path) as f:
+        data = json.load(f)
+    curves = {k: np.asarray(v, np.float64) for k, v in data["curves"].items()}
+    axes = data["axes"]
+    labels = group_labels(axes, len(axes["seed"]))
+    limit = data["config"]["cost_limit"]
+    stem = os.path.splitext(json_path)[0]
+    if kind == "halfcheetah":
+        cost_name, cost = "average torque (per step)", curves["rollout_cost"]
+    else:
+        cost_name, cost = "cart x-position (episode mean)", curves["episode_cost"]
+    paths = [
+        plot_panels(
+            curves["timesteps"],
+            [("episode return", curves["episode_return"]), (cost_name, cost)],
+            labels,
+            f"{stem}.png",
+            cost_limit=limit,
+            cost_panel=cost_name,
+            safe_below=kind == "cartpole",
+            title=f"{data['preset']}: fixed lambda vs RCPO",
+            overwrite=True,
+        )
+    ]
+    rcpo = [i for i, lr in enumerate(axes["lagrange_lr"]) if lr > 0]
+    if rcpo:
+        paths.append(
+            plot_panels(
+                curves["timesteps"][rcpo],
+                [("lambda", curves["lagrange_multiplier"][rcpo])],
+                [labels[i] for i in rcpo],
+                f"{stem}-lambda.png",
+                title="RCPO multiplier",
+                overwrite=True,
+            )
+        )
+    return paths
