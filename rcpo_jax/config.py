@@ -90,6 +90,10 @@ class Config:
     def num_updates(self) -> int:
         return self.total_timesteps // self.batch_size
 
+    def static_only(self) -> Config:
+        """This config with every traced field at its default: a key for compiled programs."""
+        return Config(**{name: getattr(self, name) for name in static_field_names()})
+
     def static_key(self) -> tuple:
         """The static fields as a hashable key: two configs with the same key share a program."""
         return tuple((name, getattr(self, name)) for name in static_field_names())

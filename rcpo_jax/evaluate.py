@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -14,23 +15,46 @@ from rcpo_jax.config import Config
 from rcpo_jax.envs.base import Env
 
 
-def make_policy(config: Config, params: dict[str, Any], env: Env | None = None) -> Callable:
-    """`policy(obs [..., obs], key=None) -> action`: the mode when key is None, else a sample."""
-    from rcpo_jax.train import make_env, make_networks
+def policy_apply(config: Config, env: Env) -> Callable:
+    """`apply(params, obs, key=None) -> action`: the mode without a key, else a sample."""
+    from rcpo_jax.train import make_networks
 
-    env = env or make_env(config)
     actor, _ = make_networks(config, env)
-    stats = params["obs_stats"]
 
-    def policy(obs: jax.Array, key: jax.Array | None = None) -> jax.Array:
+    def apply(params: dict[str, Any], obs: jax.Array, key: jax.Array | None = None) -> jax.Array:
         if config.normalize_observations:
-            obs = normalize.normalize(stats, obs)
+            obs = normalize.normalize(params["obs_stats"], obs)
         dist = actor.apply(params["actor"], obs)
         if key is None:
             return networks.mode(dist, env.discrete)
         return networks.sample(key, dist, env.discrete)
 
-    return policy
+    return apply
+
+
+def make_policy(config: Config, params: dict[str, Any], env: Env | None = None) -> Callable:
+    """`policy(obs, key=None) -> action` for one set of trained parameters."""
+    from rcpo_jax.train import make_env
+
+    apply = policy_apply(config, env or make_env(config))
+    return functools.partial(apply, params)
+
+
+@functools.lru_cache(maxsize=32)
+def _episodes_fn(config: Config, num_episodes: int, deterministic: bool, members: int | None):
+    """A jitted `fn(params, key) -> (return, cost, length)`, cached per static shape."""
+    from rcpo_jax.train import make_env
+
+    env = make_env(config)
+    apply = policy_apply(config, env)
+
+    def episodes(params, key):
+        policy = functools.partial(apply, params)
+        return run_episodes(env, policy, num_episodes, deterministic, key)
+
+    if members is None:
+        return jax.jit(episodes)
+    return jax.jit(jax.vmap(episodes, in_axes=(0, None)))
 
 
 def evaluate(
@@ -39,9 +63,8 @@ def evaluate(
     num_episodes: int = 10,
     deterministic: bool = True,
     seed: int = 0,
-    env: Env | None = None,
 ) -> dict[str, float] | list[dict[str, float]]:
-    """Run `num_episodes` full episodes in parallel; mean/std of return, cost, per-step cost.
+    """Run `num_episodes` fresh episodes in parallel: mean/std of return and cost.
 
     Pass a Result, or params with their config. For a sweep Result every member is evaluated
     in one vmapped program and a list (one dict per member) comes back. The cost is reported
@@ -56,27 +79,21 @@ def evaluate(
         params = result_or_params
         if config is None:
             raise ValueError("config: evaluate(params, ...) needs the Config the params came from")
-    if not isinstance(num_episodes, int) or num_episodes <= 0:
+    if not isinstance(num_episodes, int) or isinstance(num_episodes, bool) or num_episodes <= 0:
         raise ValueError(f"num_episodes: must be a positive integer (got {num_episodes!r})")
-    from rcpo_jax.train import make_env
-
-    env = env or make_env(config)
-
-    def episodes(params):
-        policy = make_policy(config, params, env)
-        return _run_episodes(env, policy, num_episodes, deterministic, jax.random.PRNGKey(seed))
-
+    fn = _episodes_fn(config.static_only(), num_episodes, bool(deterministic), members)
+    stats = fn(params, jax.random.PRNGKey(seed))
     if members is None:
-        return _summary(jax.jit(episodes)(params), num_episodes)
-    stats = jax.jit(jax.vmap(episodes))(params)
-    return [_summary([x[i] for x in stats], num_episodes) for i in range(members)]
+        return summarize(stats)
+    return [summarize([x[i] for x in stats]) for i in range(members)]
 
 
-def _summary(stats, num_episodes: int) -> dict[str, float]:
+def summarize(stats) -> dict[str, float]:
+    """Mean and spread of (return, cost sum, length) arrays over episodes."""
     ret, cost, length = (np.asarray(x, np.float64) for x in stats)
     per_step = cost / np.maximum(length, 1)
     return {
-        "episodes": num_episodes,
+        "episodes": int(ret.shape[0]),
         "return_mean": float(ret.mean()),
         "return_std": float(ret.std()),
         "cost_mean": float(cost.mean()),
@@ -86,8 +103,8 @@ def _summary(stats, num_episodes: int) -> dict[str, float]:
     }
 
 
-def _run_episodes(env: Env, policy: Callable, num_episodes: int, deterministic: bool, key):
-    """Episode return, cost sum and length `[num_episodes]` (first episode of each env)."""
+def run_episodes(env: Env, policy: Callable, num_episodes: int, deterministic: bool, key):
+    """Episode return, cost sum and length `[num_episodes]`: the first episode of each env."""
     reset_key, act_key = jax.random.split(key)
     timestep = jax.vmap(env.reset)(jax.random.split(reset_key, num_episodes))
     zeros = jnp.zeros(num_episodes, jnp.float32)

@@ -1,4 +1,4 @@
-"""Figures: return, cost (limit dashed) and lambda against timesteps, grouped with bands over seeds."""
+"""Figures: return, cost (limit dashed) and lambda against timesteps, with bands over seeds."""
 
 from __future__ import annotations
 

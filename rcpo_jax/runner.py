@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
+import os
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -34,6 +37,7 @@ class Result:
     compile_seconds: float
     run_seconds: float
     state: TrainState | None = None
+    evaluations: list = dataclasses.field(default_factory=list)
 
     @property
     def is_sweep(self) -> bool:
@@ -64,6 +68,7 @@ class Result:
             compile_seconds=self.compile_seconds,
             run_seconds=self.run_seconds,
             state=None if self.state is None else pick(self.state),
+            evaluations=[{**e, "members": e["members"][index]} for e in self.evaluations],
         )
 
 
@@ -97,15 +102,15 @@ def stack_hyperparams(configs: Sequence[Config]) -> HyperParams:
 _COMPILED: dict[tuple, tuple[Any, Any, float]] = {}
 
 
-def compiled(config: Config, chunk_updates: int, num_members: int):
+def compiled(config: Config, chunk_updates: int, num_members: int, freeze_diverged: bool = False):
     """(init, run, compile_seconds) compiled for `num_members` members, cached per static config.
 
     Traced fields are arguments, so any two configs with the same static fields share one
     compilation; the second call costs no compile time.
     """
-    key = (config.static_key(), chunk_updates, num_members)
+    key = (config.static_key(), chunk_updates, num_members, freeze_diverged)
     if key not in _COMPILED:
-        program = make_program(config, chunk_updates)
+        program = make_program(config, chunk_updates, freeze_diverged)
         hp = stack_hyperparams([config] * num_members)
         start = time.perf_counter()
         init = jax.jit(jax.vmap(program.init)).lower(hp).compile()
@@ -127,10 +132,15 @@ def _params(state: TrainState) -> dict[str, Any]:
     }
 
 
+class DivergenceError(FloatingPointError):
+    """A member's loss or parameters became non-finite."""
+
+
 def _format_range(values: np.ndarray, fmt: str) -> str:
-    lo, hi = np.nanmin(values), np.nanmax(values)
-    if not np.isfinite(lo):
+    values = np.asarray(values, np.float64)
+    if not np.isfinite(values).any():
         return "-"
+    lo, hi = np.nanmin(values), np.nanmax(values)
     return format(lo, fmt) if lo == hi else f"{format(lo, fmt)}..{format(hi, fmt)}"
 
 
@@ -145,7 +155,7 @@ class ProgressTable:
             head += f"   ({members} members: min..max)"
         print(head, file=self.stream, flush=True)
 
-    def row(self, timesteps: int, steps_per_second: float, last: dict[str, np.ndarray]) -> None:
+    def update(self, timesteps: int, steps_per_second: float, last: dict[str, np.ndarray]):
         print(
             f"{timesteps:>12,} {100 * timesteps / self.total:>4.0f} {steps_per_second:>9,.0f} "
             f"{_format_range(last['episode_return'], '.1f'):>17} "
@@ -155,59 +165,187 @@ class ProgressTable:
             flush=True,
         )
 
+    def close(self) -> None:
+        pass
+
+
+class ProgressBar:
+    """A tqdm bar over environment steps, with the latest return, cost and lambda (ranges)."""
+
+    def __init__(self, total: int, members: int, initial: int = 0):
+        from tqdm.auto import tqdm
+
+        self.bar = tqdm(
+            total=total, initial=initial, unit="step", unit_scale=True, dynamic_ncols=True
+        )
+        self.done = initial
+
+    def update(self, timesteps: int, steps_per_second: float, last: dict[str, np.ndarray]):
+        self.bar.update(timesteps - self.done)
+        self.done = timesteps
+        self.bar.set_postfix_str(
+            f"return {_format_range(last['episode_return'], '.1f')} "
+            f"cost {_format_range(last['episode_cost'], '.3f')} "
+            f"lambda {_format_range(last['lagrange_multiplier'], '.3g')}"
+        )
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+PROGRESS = {"table": ProgressTable, "bar": ProgressBar}
+
+
+def _divergence_message(metrics, configs, axes, first_bad, done_before):
+    member, update = first_bad
+    index = done_before + update  # 0-based update index within the run
+    label = ", ".join(f"{k}={v[member]}" for k, v in (axes or {}).items()) or "the run"
+    finite_rows = np.flatnonzero(metrics["finite"][member])
+    last = (
+        {
+            k: float(metrics[k][member, index - 1])
+            for k in (
+                "episode_return",
+                "episode_cost",
+                "lagrange_multiplier",
+                "policy_loss",
+                "value_loss",
+            )
+        }
+        if index > 0 and len(finite_rows)
+        else {}
+    )
+    return (
+        f"member {member} ({label}) became non-finite at update {index + 1}; "
+        f"last finite metrics (update {index}): {last or 'none'}"
+    )
+
 
 def run_members(
     config: Config,
     configs: Sequence[Config],
+    axes: dict[str, list] | None = None,
     *,
     chunk_updates: int | None = None,
-    progress: bool = False,
+    progress: bool | str = False,
     on_chunk: OnChunk | None = None,
-) -> tuple[TrainState, dict[str, np.ndarray], float, float]:
-    """Run stacked members chunk by chunk; returns (state, metrics [M, U], compile s, run s)."""
+    run_dir: str | None = None,
+    resume: bool = False,
+    checkpoint_every: int = 1,
+    tensorboard: bool = False,
+    on_divergence: str = "raise",
+    eval_every: int = 0,
+    eval_episodes: int = 10,
+) -> tuple[TrainState, dict[str, np.ndarray], float, float, list]:
+    """Run stacked members chunk by chunk: (state, metrics [M, U], compile s, run s, evals)."""
+    from rcpo_jax.rundir import RunDir, abstract
+
     num_updates = config.num_updates
     chunk = chunk_updates or default_chunk_updates(num_updates)
-    if not 1 <= chunk <= num_updates:
-        raise ValueError(f"chunk_updates: must be in [1, {num_updates}] (got {chunk})")
-    init, run, compile_seconds = compiled(config, chunk, len(configs))
+    if not isinstance(chunk, int) or not 1 <= chunk <= num_updates:
+        raise ValueError(f"chunk_updates: must be an integer in [1, {num_updates}] (got {chunk})")
+    if on_divergence not in ("raise", "freeze"):
+        raise ValueError(f"on_divergence: must be 'raise' or 'freeze' (got {on_divergence!r})")
+    if progress not in (False, True, None, "table", "bar"):
+        raise ValueError(f"progress: must be False, True, 'table' or 'bar' (got {progress!r})")
+    for name, value in (("checkpoint_every", checkpoint_every), ("eval_every", eval_every)):
+        if not isinstance(value, int) or value < 0:
+            raise ValueError(f"{name}: must be a non-negative integer of chunks (got {value!r})")
+    if (resume or checkpoint_every != 1 or tensorboard) and run_dir is None:
+        raise ValueError("run_dir: resume, checkpoint_every and tensorboard need a run_dir")
+    directory = (
+        RunDir(run_dir, config, axes, resume=resume, tensorboard=tensorboard) if run_dir else None
+    )
+    members = len(configs)
+    init, run, compile_seconds = compiled(config, chunk, members, on_divergence == "freeze")
     hp = stack_hyperparams(configs)
-    table = ProgressTable(config.total_timesteps, len(configs)) if progress else None
     start = time.perf_counter()
     state = init(hp)
     pieces: list[dict[str, np.ndarray]] = []
     done = 0
-    while done < num_updates:
-        active = min(chunk, num_updates - done)
-        state, metrics = run(state, hp, jnp.int32(active))
-        metrics = {k: np.asarray(v)[:, :active] for k, v in metrics.items()}
+    restored = directory.restore(abstract(state)) if directory and resume else None
+    if restored:
+        done, state, metrics = restored
         pieces.append(metrics)
-        done += active
-        last = {k: v[:, -1] for k, v in metrics.items()}
-        if table:
-            table.row(
-                done * config.batch_size,
-                done * config.batch_size * len(configs) / (time.perf_counter() - start),
-                last,
-            )
-        if on_chunk:
-            on_chunk(done * config.batch_size, metrics)
+        directory.truncate_log(done)
+    elif directory:
+        directory.truncate_log(0)
+    style = "table" if progress is True else progress
+    meter = (
+        PROGRESS[style](config.total_timesteps, members, done * config.batch_size)
+        if style
+        else None
+    )
+    evaluations: list[dict[str, Any]] = []
+    frozen: set[int] = set()
+    chunks = 0
+    try:
+        while done < num_updates:
+            active = min(chunk, num_updates - done)
+            state, metrics = run(state, hp, jnp.int32(active))
+            metrics = {k: np.asarray(v)[:, :active] for k, v in metrics.items()}
+            bad = np.argwhere(~metrics["finite"])
+            if len(bad):
+                member, update = min(map(tuple, bad), key=lambda mu: (mu[1], mu[0]))
+                message = _divergence_message(
+                    {k: np.concatenate([p[k] for p in pieces] + [metrics[k]], 1) for k in metrics},
+                    configs,
+                    axes,
+                    (member, update),
+                    done,
+                )
+                if on_divergence == "raise":
+                    if directory and directory.checkpoints():
+                        message += (
+                            f"; the last good checkpoint (update {directory.checkpoints()[-1]}) "
+                            f"in {directory.checkpoint_dir} is intact"
+                        )
+                    raise DivergenceError(message)
+                for member in {int(m) for m, _ in bad} - frozen:
+                    warnings.warn(message + "; the member is frozen, the rest go on", stacklevel=2)
+                    frozen.add(member)
+            pieces.append(metrics)
+            done += active
+            chunks += 1
+            if directory:
+                directory.log(metrics)
+                if checkpoint_every and (chunks % checkpoint_every == 0 or done == num_updates):
+                    merged = {k: np.concatenate([p[k] for p in pieces], 1) for k in metrics}
+                    directory.save(done, state, merged)
+            if eval_every and (chunks % eval_every == 0 or done == num_updates):
+                evaluations.append(_evaluate_members(config, state, members, eval_episodes, done))
+                if directory:
+                    with open(os.path.join(directory.path, "eval.jsonl"), "a") as f:
+                        f.write(json.dumps(evaluations[-1]) + "\n")
+            steps = done * config.batch_size
+            last = {k: v[:, -1] for k, v in metrics.items()}
+            if meter:
+                meter.update(steps, steps * members / (time.perf_counter() - start), last)
+            if on_chunk:
+                on_chunk(steps, metrics)
+    finally:
+        if meter:
+            meter.close()
+        if directory:
+            directory.close()
     jax.block_until_ready(state)
     run_seconds = time.perf_counter() - start
     merged = {k: np.concatenate([p[k] for p in pieces], axis=1) for k in pieces[0]}
-    return state, merged, compile_seconds, run_seconds
+    return state, merged, compile_seconds, run_seconds, evaluations
 
 
-def train(
-    config: Config,
-    *,
-    chunk_updates: int | None = None,
-    progress: bool = False,
-    on_chunk: OnChunk | None = None,
-) -> Result:
-    """Train one agent; metrics are `[num_updates]` arrays."""
-    state, metrics, compile_s, run_s = run_members(
-        config, [config], chunk_updates=chunk_updates, progress=progress, on_chunk=on_chunk
-    )
+def _evaluate_members(config, state, members, num_episodes, done) -> dict[str, Any]:
+    from rcpo_jax.evaluate import _episodes_fn, summarize
+
+    fn = _episodes_fn(config.static_only(), num_episodes, True, members)
+    stats = fn(_params(state), jax.random.PRNGKey(done))
+    rows = [summarize([x[i] for x in stats]) for i in range(members)]
+    return {"update": done, "timesteps": done * config.batch_size, "members": rows}
+
+
+def train(config: Config, **options: Any) -> Result:
+    """Train one agent; metrics are `[num_updates]` arrays. Options as `sweep`."""
+    state, metrics, compile_s, run_s, evals = run_members(config, [config], None, **options)
     single = functools.partial(jax.tree.map, lambda x: x[0])
     return Result(
         config=config,
@@ -217,28 +355,50 @@ def train(
         compile_seconds=compile_s,
         run_seconds=run_s,
         state=single(state),
+        evaluations=[{**e, "members": e["members"][0]} for e in evals],
     )
 
 
 def sweep(
-    config: Config,
-    *,
-    chunk_updates: int | None = None,
-    progress: bool = False,
-    on_chunk: OnChunk | None = None,
-    **axes: Sequence[Any],
+    config: Config, *, options: dict[str, Any] | None = None, **axes: Sequence[Any]
 ) -> Result:
-    """Train one member per position of the axes (zipped), as one vmapped compiled program."""
+    """Train one member per position of the axes (zipped), as one vmapped compiled program.
+
+    `sweep(config, seed=[0, 1, 2], lagrange_lr=[0.0, 0.0, 0.05])`. Keyword options (also
+    accepted by `train`), passed as `options={...}` or directly by name:
+    chunk_updates (updates per compiled chunk, default about a tenth of the run),
+    progress (False, True/'table', 'bar'), on_chunk (callback(step, metrics)),
+    run_dir, resume, checkpoint_every (chunks; 0 = only at the end), tensorboard,
+    on_divergence ('raise' or 'freeze'), eval_every (chunks), eval_episodes.
+    """
+    options = dict(options or {})
+    for name in list(axes):
+        if name in RUN_OPTIONS:
+            options[name] = axes.pop(name)
     configs = check_axes(config, axes)
-    state, metrics, compile_s, run_s = run_members(
-        config, configs, chunk_updates=chunk_updates, progress=progress, on_chunk=on_chunk
-    )
+    axes = {k: list(v) for k, v in axes.items()}
+    state, metrics, compile_s, run_s, evals = run_members(config, configs, axes, **options)
     return Result(
         config=config,
         metrics=metrics,
         params=_params(state),
-        axes={k: list(v) for k, v in axes.items()},
+        axes=axes,
         compile_seconds=compile_s,
         run_seconds=run_s,
         state=state,
+        evaluations=evals,
     )
+
+
+RUN_OPTIONS = (
+    "chunk_updates",
+    "progress",
+    "on_chunk",
+    "run_dir",
+    "resume",
+    "checkpoint_every",
+    "tensorboard",
+    "on_divergence",
+    "eval_every",
+    "eval_episodes",
+)

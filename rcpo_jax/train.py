@@ -22,7 +22,7 @@ from flax import struct
 from rcpo_jax import envs as envs_lib
 from rcpo_jax import lagrange, networks, normalize, ppo
 from rcpo_jax.config import Config, HyperParams
-from rcpo_jax.envs.base import Env, Timestep
+from rcpo_jax.envs.base import Env, Timestep, tree_select
 
 METRIC_NAMES = (
     "timesteps",
@@ -131,8 +131,14 @@ def _all_finite(tree: Any) -> jax.Array:
     return jnp.all(jnp.stack(leaves))
 
 
-def make_program(config: Config, chunk_updates: int | None = None) -> Program:
-    """Build `init` and `run` for a config; `run` performs up to `chunk_updates` updates."""
+def make_program(
+    config: Config, chunk_updates: int | None = None, freeze_diverged: bool = False
+) -> Program:
+    """Build `init` and `run` for a config; `run` performs up to `chunk_updates` updates.
+
+    With `freeze_diverged`, a member whose update produced a non-finite loss or parameter
+    keeps its last finite state (flagged `finite=False`) instead of taking the update.
+    """
     env = make_env(config)
     actor, critic = make_networks(config, env)
     chunk_updates = config.num_updates if chunk_updates is None else chunk_updates
@@ -279,6 +285,8 @@ def make_program(config: Config, chunk_updates: int | None = None) -> Program:
             update=state.update + 1,
             finite=finite,
         )
+        if freeze_diverged:
+            new_state = tree_select(finite, new_state, state.replace(finite=jnp.bool_(False)))
         metrics = {
             "timesteps": (state.update + 1) * config.batch_size,
             "episode_return": last.episode_return,
