@@ -26,6 +26,10 @@ def multiplier_step(
     lagrange_lr: jax.Array,
     has_estimate: jax.Array,
 ) -> jax.Array:
-    """`lambda <- max(0, lambda + lagrange_lr * (C - cost_limit))`, skipped without an estimate."""
+    """`lambda <- max(0, lambda + lagrange_lr * (C - cost_limit))`, skipped without an estimate.
+
+    With `lagrange_lr = 0` lambda is returned untouched, even for a non-finite C
+    (0 * inf would otherwise make a fixed multiplier NaN).
+    """
     stepped = jnp.maximum(0.0, multiplier + lagrange_lr * (constraint - cost_limit))
-    return jnp.where(has_estimate, stepped, multiplier)
+    return jnp.where(has_estimate & (lagrange_lr > 0), stepped, multiplier)

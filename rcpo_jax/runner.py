@@ -241,7 +241,7 @@ def run_members(
     from rcpo_jax.rundir import RunDir, abstract
 
     num_updates = config.num_updates
-    chunk = chunk_updates or default_chunk_updates(num_updates)
+    chunk = default_chunk_updates(num_updates) if chunk_updates is None else chunk_updates
     if not isinstance(chunk, int) or not 1 <= chunk <= num_updates:
         raise ValueError(f"chunk_updates: must be an integer in [1, {num_updates}] (got {chunk})")
     if on_divergence not in ("raise", "freeze"):

@@ -272,7 +272,9 @@ def make_program(
         if config.normalize_observations:
             stats = normalize.update(stats, traj.raw_obs)
 
-        finite = state.finite & _all_finite((learner.actor_params, learner.critic_params, info))
+        finite = state.finite & _all_finite(
+            (learner.actor_params, learner.critic_params, info, multiplier)
+        )
         new_state = TrainState(
             learner=learner,
             timestep=timestep,

@@ -46,3 +46,8 @@ def test_multiplier_stays_nonnegative(init, estimates, limit, lr):
     for c in estimates:
         lam = multiplier_step(lam, c, limit, lr, True)
         assert float(lam) >= 0.0
+
+
+def test_fixed_multiplier_ignores_non_finite_estimates():
+    assert float(multiplier_step(2.0, float("inf"), 0.25, 0.0, True)) == 2.0
+    assert float(multiplier_step(2.0, float("nan"), 0.25, 0.0, True)) == 2.0
