@@ -122,32 +122,82 @@ def _write_json(result, path: str) -> None:
         json.dump(data, f)
 
 
+def _add_run_flags(p: argparse.ArgumentParser, sweep: bool) -> None:
+    add_config_flags(p)
+    g = p.add_argument_group("running")
+    g.add_argument("--quiet", action="store_true", help="no progress output")
+    g.add_argument("--bar", action="store_true", help="a tqdm progress bar instead of the table")
+    g.add_argument("--chunk-updates", type=int, default=None, help="updates per compiled chunk")
+    g.add_argument("--run-dir", default=None, help="directory for logs, checkpoints and policy")
+    g.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
+    g.add_argument("--checkpoint-every", type=int, default=1, help="chunks between checkpoints")
+    g.add_argument("--tensorboard", action="store_true", help="also write TensorBoard events")
+    g.add_argument(
+        "--on-divergence",
+        choices=("raise", "freeze"),
+        default="raise",
+        help="stop on a non-finite member, or freeze it and go on",
+    )
+    g.add_argument("--eval-every", type=int, default=0, help="evaluate every N chunks (0: no)")
+    g.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation")
+    g.add_argument("--save", default=None, help="save the trained policy to this new directory")
+    g.add_argument("--json", default=None, help="write metrics to this new JSON file")
+    if sweep:
+        g.add_argument(
+            "--sweep",
+            action="append",
+            default=[],
+            required=True,
+            metavar="NAME=V1,V2",
+            help="a sweep axis over a traced field, e.g. --sweep lagrange_init=0,0.1,1; "
+            "several axes are zipped (same length)",
+        )
+
+
+def _add_source_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy", default=None, help="a directory written by --save / Result.save")
+    p.add_argument("--run-dir", default=None, help="a run directory (uses its saved policy)")
+    p.add_argument("--member", type=int, default=None, help="sweep member to use")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="python -m rcpo_jax", description="RCPO-PPO in JAX: train, sweep."
+        prog="python -m rcpo_jax",
+        description="RCPO-PPO in JAX: train, sweep, eval, plot, render.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    for name, text in (("train", "train one agent"), ("sweep", "train a vmapped sweep")):
-        p = sub.add_parser(name, help=text, description=text)
-        add_config_flags(p)
-        p.add_argument("--quiet", action="store_true", help="no progress table")
-        p.add_argument("--chunk-updates", type=int, default=None, help="updates per progress row")
-        p.add_argument("--json", default=None, help="write metrics to this (new) JSON file")
-        if name == "sweep":
-            p.add_argument(
-                "--sweep",
-                action="append",
-                default=[],
-                required=True,
-                metavar="NAME=V1,V2",
-                help="a sweep axis over a traced field; several axes are zipped",
-            )
+    _add_run_flags(sub.add_parser("train", help="train one agent"), sweep=False)
+    _add_run_flags(sub.add_parser("sweep", help="train a vmapped sweep"), sweep=True)
+    p = sub.add_parser("eval", help="evaluate a saved policy on fresh episodes")
+    _add_source_flags(p)
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--stochastic", action="store_true", help="sample actions (default: mode)")
+    p.add_argument("--seed", type=int, default=0)
+    p = sub.add_parser("plot", help="plot return, cost and lambda of a run directory")
+    p.add_argument("--run-dir", required=True)
+    p.add_argument("--out", required=True, help="PNG path (must not exist)")
+    p = sub.add_parser("render", help="render a saved policy's episode to a GIF")
+    _add_source_flags(p)
+    p.add_argument("--out", required=True, help="GIF path (must not exist)")
+    p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--every", type=int, default=2, help="keep every N-th frame")
+    p.add_argument("--seed", type=int, default=0)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def _policy_from(args, parser):
+    from rcpo_jax.policy_io import load
+
+    if bool(args.policy) == bool(args.run_dir):
+        parser.error("give exactly one of --policy DIR or --run-dir DIR")
+    path = args.policy or os.path.join(args.run_dir, "policy")
+    try:
+        return load(path, member=args.member)
+    except (FileNotFoundError, ValueError) as err:
+        parser.error(str(err))
+
+
+def _train(args, parser) -> int:
     from rcpo_jax import runner
 
     try:
@@ -155,20 +205,64 @@ def main(argv: list[str] | None = None) -> int:
         axes = parse_axes(args.sweep, config) if args.command == "sweep" else None
         if axes is not None:
             runner.check_axes(config, axes)
-        if args.json and os.path.exists(args.json):
-            raise ValueError(
-                f"--json: {args.json} exists; give a new path (nothing is overwritten)"
-            )
+        for flag, path in (("--json", args.json), ("--save", args.save)):
+            if path and os.path.exists(path):
+                raise ValueError(f"{flag}: {path} exists; give a new path (nothing is overwritten)")
     except ValueError as err:
         parser.error(str(err))
-    kwargs = dict(chunk_updates=args.chunk_updates, progress=not args.quiet)
-    if axes is None:
-        result = runner.train(config, **kwargs)
-    else:
-        result = runner.sweep(config, **kwargs, **axes)
+    options = dict(
+        chunk_updates=args.chunk_updates,
+        progress=False if args.quiet else ("bar" if args.bar else "table"),
+        run_dir=args.run_dir,
+        resume=args.resume,
+        checkpoint_every=args.checkpoint_every,
+        tensorboard=args.tensorboard,
+        on_divergence=args.on_divergence,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+    )
+    try:
+        if axes is None:
+            result = runner.train(config, **options)
+        else:
+            result = runner.sweep(config, options=options, **axes)
+    except (ValueError, FileExistsError) as err:
+        parser.error(str(err))
     print(summary(result))
     if args.json:
         _write_json(result, args.json)
+    if args.save:
+        print(f"saved policy to {result.save(args.save)}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command in ("train", "sweep"):
+        return _train(args, parser)
+    if args.command == "eval":
+        from rcpo_jax.evaluate import evaluate
+
+        policy = _policy_from(args, parser)
+        stats = evaluate(
+            policy.params, policy.config, args.episodes, not args.stochastic, args.seed
+        )
+        print(json.dumps(stats, indent=1))
+        return 0
+    if args.command == "plot":
+        from rcpo_jax.rundir import load_run
+
+        if os.path.exists(args.out):
+            parser.error(f"--out: {args.out} exists; give a new path (nothing is overwritten)")
+        print(f"wrote {load_run(args.run_dir).plot(args.out)}")
+        return 0
+    from rcpo_jax.render import render
+
+    policy = _policy_from(args, parser)
+    if os.path.exists(args.out):
+        parser.error(f"--out: {args.out} exists; give a new path (nothing is overwritten)")
+    print(json.dumps(render(policy, args.out, steps=args.steps, every=args.every, seed=args.seed)))
     return 0
 
 

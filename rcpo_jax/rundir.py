@@ -184,6 +184,27 @@ def read_log(path: str) -> dict[str, np.ndarray]:
     return {k: np.asarray([r[k] for r in rows]).T for k in rows[0]}
 
 
+def load_run(path: str):
+    """A Result from a run directory's log and config (params from its saved policy, if any)."""
+    from rcpo_jax.runner import Result
+
+    with open(os.path.join(path, CONFIG_FILE)) as f:
+        saved = json.load(f)
+    config, axes = Config.from_dict(saved["config"]), saved["axes"]
+    metrics = read_log(path)
+    params: dict = {}
+    if not axes:
+        metrics = {k: v[0] for k, v in metrics.items()}
+    return Result(
+        config=config,
+        metrics=metrics,
+        params=params,
+        axes=axes,
+        compile_seconds=float("nan"),
+        run_seconds=float("nan"),
+    )
+
+
 def abstract(tree: Any) -> Any:
     """Shapes, dtypes and shardings of a pytree, as orbax's restore target."""
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding), tree)

@@ -47,6 +47,18 @@ class Result:
     def num_members(self) -> int:
         return len(next(iter(self.axes.values()))) if self.axes else 1
 
+    def save(self, path: str, *, overwrite: bool = False) -> str:
+        """Save config and parameters to the directory `path`; `rcpo_jax.load` reads it back."""
+        from rcpo_jax.policy_io import save
+
+        return save(self, path, overwrite=overwrite)
+
+    def plot(self, path: str, *, overwrite: bool = False) -> str:
+        """Return, cost and lambda against timesteps as a PNG (see rcpo_jax.plot)."""
+        from rcpo_jax.plotting import plot
+
+        return plot(self, path, overwrite=overwrite)
+
     def member_config(self, index: int) -> Config:
         """The config of sweep member `index`."""
         if not self.axes:
@@ -347,7 +359,7 @@ def train(config: Config, **options: Any) -> Result:
     """Train one agent; metrics are `[num_updates]` arrays. Options as `sweep`."""
     state, metrics, compile_s, run_s, evals = run_members(config, [config], None, **options)
     single = functools.partial(jax.tree.map, lambda x: x[0])
-    return Result(
+    result = Result(
         config=config,
         metrics={k: v[0] for k, v in metrics.items()},
         params=single(_params(state)),
@@ -357,6 +369,14 @@ def train(config: Config, **options: Any) -> Result:
         state=single(state),
         evaluations=[{**e, "members": e["members"][0]} for e in evals],
     )
+    return _save_policy(result, options.get("run_dir"))
+
+
+def _save_policy(result: Result, run_dir: str | None) -> Result:
+    """A finished run with a run directory keeps its final policy in run_dir/policy."""
+    if run_dir:
+        result.save(os.path.join(run_dir, "policy"), overwrite=True)
+    return result
 
 
 def sweep(
@@ -378,7 +398,7 @@ def sweep(
     configs = check_axes(config, axes)
     axes = {k: list(v) for k, v in axes.items()}
     state, metrics, compile_s, run_s, evals = run_members(config, configs, axes, **options)
-    return Result(
+    result = Result(
         config=config,
         metrics=metrics,
         params=_params(state),
@@ -388,6 +408,7 @@ def sweep(
         state=state,
         evaluations=evals,
     )
+    return _save_policy(result, options.get("run_dir"))
 
 
 RUN_OPTIONS = (

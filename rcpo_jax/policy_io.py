@@ -1,0 +1,87 @@
+"""Save a trained policy (config + parameters) and load it back as a callable."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import serialization
+
+from rcpo_jax.config import Config
+from rcpo_jax.normalize import RunningStats
+
+FORMAT = "rcpo_jax-policy-1"
+
+
+@dataclasses.dataclass
+class Policy:
+    """A trained policy: `policy(obs, key=None) -> action` (the mode without a key)."""
+
+    config: Config
+    params: dict[str, Any]
+    axes: dict[str, list] | None = None
+    member: int | None = None
+
+    def __post_init__(self) -> None:
+        from rcpo_jax.evaluate import policy_apply
+        from rcpo_jax.train import make_env
+
+        self.env = make_env(self.config)
+        self._apply = jax.jit(policy_apply(self.config, self.env))
+
+    def __call__(self, obs: Any, key: jax.Array | None = None) -> jax.Array:
+        return self._apply(self.params, jnp.asarray(obs, jnp.float32), key)
+
+
+def save(result: Any, path: str, *, overwrite: bool = False) -> str:
+    """Write the config, sweep axes and parameters of a Result to the directory `path`."""
+    path = os.path.abspath(path)
+    if os.path.exists(path):
+        if not overwrite:
+            raise FileExistsError(f"path: {path} exists; pass overwrite=True or choose a new path")
+        shutil.rmtree(path)
+    os.makedirs(path)
+    meta = {"format": FORMAT, "config": result.config.to_dict(), "axes": result.axes}
+    with open(os.path.join(path, "policy.json"), "w") as f:
+        json.dump(meta, f, indent=1)
+    state = serialization.to_state_dict(jax.tree.map(np.asarray, result.params))
+    with open(os.path.join(path, "params.msgpack"), "wb") as f:
+        f.write(serialization.msgpack_serialize(state))
+    return path
+
+
+def load(path: str, member: int | None = None) -> Policy:
+    """The Policy saved at `path`; for a saved sweep, `member` picks one (required)."""
+    meta_path = os.path.join(path, "policy.json")
+    if not os.path.exists(meta_path):
+        raise FileNotFoundError(f"path: {path} holds no saved policy (no policy.json)")
+    with open(meta_path) as f:
+        meta = json.load(f)
+    if meta.get("format") != FORMAT:
+        raise ValueError(f"path: {path} is format {meta.get('format')!r}, expected {FORMAT!r}")
+    with open(os.path.join(path, "params.msgpack"), "rb") as f:
+        state = serialization.msgpack_restore(f.read())
+    stats = state["obs_stats"]
+    params = {
+        "actor": state["actor"],
+        "critic": state["critic"],
+        "obs_stats": RunningStats(stats["count"], stats["mean"], stats["m2"]),
+    }
+    config = Config.from_dict(meta["config"])
+    axes = meta["axes"]
+    if axes:
+        size = len(next(iter(axes.values())))
+        if member is None or not 0 <= member < size:
+            raise ValueError(f"member: {path} holds a sweep; pass member in [0, {size})")
+        params = jax.tree.map(lambda x: x[member], params)
+        config = config.replace(**{k: v[member] for k, v in axes.items()})
+    elif member is not None:
+        raise ValueError(f"member: {path} holds a single run; leave member out")
+    params = jax.tree.map(jnp.asarray, params)
+    return Policy(config=config, params=params, axes=axes, member=member)
