@@ -46,8 +46,12 @@ def test_no_recompilation_across_chunks():
 def test_logs_are_written_and_parse_back(tmp_path):
     seen = []
     result = rcpo_jax.sweep(
-        SMALL, chunk_updates=4, run_dir=str(tmp_path / "run"), tensorboard=True,
-        on_chunk=lambda step, m: seen.append((step, m["episode_return"].shape)), **AXES,
+        SMALL,
+        chunk_updates=4,
+        run_dir=str(tmp_path / "run"),
+        tensorboard=True,
+        on_chunk=lambda step, m: seen.append((step, m["episode_return"].shape)),
+        **AXES,
     )
     log = read_log(str(tmp_path / "run"))
     for name, values in result.metrics.items():
@@ -78,7 +82,8 @@ def test_checkpoint_from_another_config_names_the_fields(tmp_path):
     with pytest.raises(ConfigMismatchError, match=r"gamma: saved 0\.99, now 0\.9.*num_envs"):
         rcpo_jax.train(
             SMALL.replace(gamma=0.9, num_envs=4, total_timesteps=4 * 32 * 10),
-            run_dir=run_dir, resume=True,
+            run_dir=run_dir,
+            resume=True,
         )
 
 
@@ -122,7 +127,9 @@ def test_kill_and_resume_equals_uninterrupted_run_bitwise(tmp_path):
     assert_trees_equal(whole.state, resumed.state)
     for name in whole.metrics:
         np.testing.assert_array_equal(whole.metrics[name], resumed.metrics[name])
-    np.testing.assert_array_equal(read_log(run_dir)["episode_return"], whole.metrics["episode_return"])
+    np.testing.assert_array_equal(
+        read_log(run_dir)["episode_return"], whole.metrics["episode_return"]
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,8 +160,9 @@ POISONED = SMALL.replace(env="cartpole_poisoned", lagrange_lr=0.0)
 def test_divergence_stops_naming_the_member_and_keeps_the_checkpoint(tmp_path):
     run_dir = str(tmp_path / "run")
     with pytest.raises(DivergenceError) as err:
-        rcpo_jax.sweep(POISONED, chunk_updates=2, run_dir=run_dir, seed=[0, 0],
-                       lagrange_init=[0.0, 1.0])
+        rcpo_jax.sweep(
+            POISONED, chunk_updates=2, run_dir=run_dir, seed=[0, 0], lagrange_init=[0.0, 1.0]
+        )
     message = str(err.value)
     # 150 steps per env at 32 steps per update: the poison arrives in update 5.
     assert "member 1 (seed=0, lagrange_init=1.0) became non-finite at update 5" in message
@@ -168,16 +176,18 @@ def test_divergence_stops_naming_the_member_and_keeps_the_checkpoint(tmp_path):
 
 def test_divergence_can_freeze_the_member(tmp_path):
     with pytest.warns(UserWarning, match="member 1 .* frozen"):
-        result = rcpo_jax.sweep(POISONED, chunk_updates=2, on_divergence="freeze",
-                                seed=[0, 0], lagrange_init=[0.0, 1.0])
+        result = rcpo_jax.sweep(
+            POISONED, chunk_updates=2, on_divergence="freeze", seed=[0, 0], lagrange_init=[0.0, 1.0]
+        )
     finite = result.metrics["finite"]
     assert finite[0].all() and not finite[1, 4:].any() and finite[1, :4].all()
     assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(result.params))
 
 
 def test_periodic_evaluation(tmp_path):
-    result = rcpo_jax.train(SMALL, chunk_updates=5, eval_every=1, eval_episodes=3,
-                            run_dir=str(tmp_path / "run"))
+    result = rcpo_jax.train(
+        SMALL, chunk_updates=5, eval_every=1, eval_episodes=3, run_dir=str(tmp_path / "run")
+    )
     assert [e["update"] for e in result.evaluations] == [5, 10]
     assert result.evaluations[-1]["members"]["episodes"] == 3
     lines = open(tmp_path / "run" / "eval.jsonl").read().splitlines()

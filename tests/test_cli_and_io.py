@@ -1,0 +1,134 @@
+"""CLI train/sweep/plot/eval on a tiny CartPole run, save/load round trip, plots, the notebook."""
+
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+import rcpo_jax
+from rcpo_jax import Config
+from rcpo_jax.cli import main
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TINY = Config(total_timesteps=8 * 32 * 6, num_envs=8, num_steps=32)
+TINY_FLAGS = ["--total-timesteps", str(8 * 32 * 6), "--num-envs", "8", "--num-steps", "32"]
+
+
+def test_cli_train_sweep_plot_eval(tmp_path, capsys):
+    out = tmp_path / "metrics.json"
+    assert main(["train", *TINY_FLAGS, "--lagrange-lr", "0.05", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "steps/s" in text and "lambda" in text
+    data = json.load(open(out))
+    assert data["config"]["lagrange_lr"] == 0.05
+    assert len(data["metrics"]["episode_return"]) == 6
+
+    run_dir = tmp_path / "run"
+    argv = ["sweep", *TINY_FLAGS, "--sweep", "lagrange_init=0,0.1,1", "--sweep", "seed=0,1,2"]
+    assert main([*argv, "--run-dir", str(run_dir), "--quiet"]) == 0
+    summary = capsys.readouterr().out
+    assert "lagrange_init=0.1, seed=1" in summary
+    png = tmp_path / "sweep.png"
+    assert main(["plot", "--run-dir", str(run_dir), "--out", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+    assert "wrote" in capsys.readouterr().out
+    assert main(["eval", "--run-dir", str(run_dir), "--member", "2", "--episodes", "3"]) == 0
+    stats = json.loads(capsys.readouterr().out)
+    assert stats["episodes"] == 3
+
+
+def test_cli_rejects_bad_input_before_compiling(tmp_path, capsys):
+    for argv, message in [
+        (["sweep", "--sweep", "num_envs=4,8"], "num_envs: is a static field"),
+        (["sweep", "--sweep", "seed=0,1", "--sweep", "gamma=0.9"], "same length"),
+        (["train", "--gamma", "2"], "gamma: must be in (0, 1]"),
+        (["sweep", "--sweep", "gamma"], "--sweep: expected NAME=V1,V2"),
+        (["train", "--env", "pong"], "env: must be one of"),
+    ]:
+        with pytest.raises(SystemExit):
+            main(argv)
+        assert message in capsys.readouterr().err
+    existing = tmp_path / "taken.json"
+    existing.write_text("{}")
+    with pytest.raises(SystemExit):
+        main(["train", *TINY_FLAGS, "--json", str(existing)])
+    assert "exists" in capsys.readouterr().err and existing.read_text() == "{}"
+
+
+def test_help_explains_every_field(capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = capsys.readouterr().out
+    for flag in ("--lagrange-lr", "--cost-limit", "--num-envs", "--hidden-sizes", "--preset"):
+        assert flag in text
+    assert "[traced]" in text and "[static]" in text
+
+
+def test_save_load_round_trip_gives_the_same_actions(tmp_path):
+    result = rcpo_jax.train(TINY)
+    path = result.save(str(tmp_path / "policy"))
+    policy = rcpo_jax.load(path)
+    assert policy.config == result.config
+    obs = np.random.default_rng(0).normal(size=(64, 4)).astype(np.float32)
+    expected = rcpo_jax.make_policy(result.config, result.params)(obs)
+    np.testing.assert_array_equal(np.asarray(policy(obs)), np.asarray(expected))
+    key = jax.random.PRNGKey(3)
+    np.testing.assert_array_equal(
+        np.asarray(policy(obs, key)),
+        np.asarray(rcpo_jax.make_policy(result.config, result.params)(obs, key)),
+    )
+    with pytest.raises(FileExistsError, match="exists"):
+        result.save(path)
+
+
+def test_saved_sweep_loads_one_member(tmp_path):
+    swept = rcpo_jax.sweep(TINY, seed=[0, 1], lagrange_init=[0.0, 2.0])
+    path = swept.save(str(tmp_path / "sweep"))
+    with pytest.raises(ValueError, match="member: .* holds a sweep"):
+        rcpo_jax.load(path)
+    policy = rcpo_jax.load(path, member=1)
+    assert policy.config.lagrange_init == 2.0 and policy.config.seed == 1
+    obs = np.zeros((3, 4), np.float32)
+    member = swept.member(1)
+    expected = rcpo_jax.make_policy(member.config, member.params)(obs)
+    np.testing.assert_array_equal(np.asarray(policy(obs)), np.asarray(expected))
+
+
+def test_plot_groups_seeds_and_refuses_to_overwrite(tmp_path):
+    swept = rcpo_jax.sweep(TINY, seed=[0, 1, 0, 1], lagrange_init=[0.0, 0.0, 1.0, 1.0])
+    path = str(tmp_path / "fig.png")
+    assert rcpo_jax.plot(swept, path) == path and os.path.getsize(path) > 10_000
+    with pytest.raises(FileExistsError):
+        rcpo_jax.plot(swept, path)
+    labels = rcpo_jax.plotting.group_labels(swept.axes, 4)
+    assert labels == ["lambda=0", "lambda=0", "lambda=1", "lambda=1"]
+
+
+@pytest.mark.timeout(600)
+def test_notebook_executes(tmp_path):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    nb = nbformat.read(os.path.join(ROOT, "examples", "quickstart.ipynb"), as_version=4)
+    client = nbclient.NotebookClient(
+        nb, timeout=540, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
+    )
+    client.execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    assert any("image/png" in o.get("data", {}) for o in outputs)
+
+
+def test_module_entry_point_runs(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "rcpo_jax", "train", *TINY_FLAGS, "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env={**os.environ, "JAX_PLATFORMS": "cpu"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "compile" in proc.stdout
