@@ -15,6 +15,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from rcpo_jax.config import Config, HyperParams, field_names, static_field_names
 from rcpo_jax.train import TrainState, default_chunk_updates, make_program
@@ -114,26 +115,62 @@ def stack_hyperparams(configs: Sequence[Config]) -> HyperParams:
 _COMPILED: dict[tuple, tuple[Any, Any, float]] = {}
 
 
-def compiled(config: Config, chunk_updates: int, num_members: int, freeze_diverged: bool = False):
+def member_sharding(devices: Sequence[jax.Device]) -> NamedSharding | None:
+    """The sharding that splits the leading (member) axis over `devices`; None for one device."""
+    if len(devices) <= 1:
+        return None
+    return NamedSharding(Mesh(np.asarray(devices), ("members",)), PartitionSpec("members"))
+
+
+def compiled(
+    config: Config,
+    chunk_updates: int,
+    num_members: int,
+    freeze_diverged: bool = False,
+    devices: Sequence[jax.Device] | None = None,
+):
     """(init, run, compile_seconds) compiled for `num_members` members, cached per static config.
 
     Traced fields are arguments, so any two configs with the same static fields share one
-    compilation; the second call costs no compile time.
+    compilation; the second call costs no compile time. With several `devices` the member
+    axis is sharded over them (`num_members` must divide evenly: `run_members` pads).
     """
-    key = (config.static_key(), chunk_updates, num_members, freeze_diverged)
+    devices = tuple(devices or jax.devices()[:1])
+    key = (config.static_key(), chunk_updates, num_members, freeze_diverged, devices)
     if key not in _COMPILED:
         program = make_program(config, chunk_updates, freeze_diverged)
         hp = stack_hyperparams([config] * num_members)
+        sharding = member_sharding(devices)
+        jit_init = jax.vmap(program.init)
+        jit_run = jax.vmap(program.run, in_axes=(0, 0, None))
+        if sharding is None:
+            init_fn, run_fn = jax.jit(jit_init), jax.jit(jit_run, donate_argnums=0)
+        else:
+            # Every leaf of the state and the hyperparameters leads with the member axis, so
+            # one NamedSharding over that axis places each device's share of members on it.
+            replicated = NamedSharding(sharding.mesh, PartitionSpec())
+            init_fn = jax.jit(jit_init, in_shardings=sharding, out_shardings=sharding)
+            run_fn = jax.jit(
+                jit_run,
+                in_shardings=(sharding, sharding, replicated),
+                out_shardings=(sharding, sharding),
+                donate_argnums=0,
+            )
         start = time.perf_counter()
-        init = jax.jit(jax.vmap(program.init)).lower(hp).compile()
-        state_shape = jax.eval_shape(jax.vmap(program.init), hp)
-        run = (
-            jax.jit(jax.vmap(program.run, in_axes=(0, 0, None)), donate_argnums=0)
-            .lower(state_shape, hp, jnp.int32(0))
-            .compile()
-        )
+        init = init_fn.lower(hp).compile()
+        state_shape = jax.eval_shape(jit_init, hp)
+        run = run_fn.lower(state_shape, hp, jnp.int32(0)).compile()
         _COMPILED[key] = (init, run, time.perf_counter() - start)
     return _COMPILED[key]
+
+
+def _to_host(tree: Any) -> Any:
+    """Fetch a (possibly multi-host sharded) pytree to numpy on every process."""
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return multihost_utils.process_allgather(tree, tiled=True)
+    return jax.tree.map(np.asarray, tree)
 
 
 def _params(state: TrainState) -> dict[str, Any]:
@@ -248,6 +285,7 @@ def run_members(
     on_divergence: str = "raise",
     eval_every: int = 0,
     eval_episodes: int = 10,
+    devices: Sequence[jax.Device] | None = None,
 ) -> tuple[TrainState, dict[str, np.ndarray], float, float, list]:
     """Run stacked members chunk by chunk: (state, metrics [M, U], compile s, run s, evals)."""
     from rcpo_jax.rundir import RunDir, abstract
@@ -268,9 +306,21 @@ def run_members(
     directory = (
         RunDir(run_dir, config, axes, resume=resume, tensorboard=tensorboard) if run_dir else None
     )
+    devices = list(jax.devices() if devices is None else devices)
+    if not devices:
+        raise ValueError("devices: must name at least one device")
     members = len(configs)
-    init, run, compile_seconds = compiled(config, chunk, members, on_divergence == "freeze")
+    # Pad the member count to a multiple of the device count with copies of the last member;
+    # the copies are dropped from everything returned.
+    padded = -(-members // len(devices)) * len(devices)
+    configs = list(configs) + [configs[-1]] * (padded - members)
+    init, run, compile_seconds = compiled(
+        config, chunk, padded, on_divergence == "freeze", tuple(devices)
+    )
     hp = stack_hyperparams(configs)
+    sharding = member_sharding(devices)
+    if sharding is not None:
+        hp = jax.device_put(hp, sharding)
     start = time.perf_counter()
     state = init(hp)
     pieces: list[dict[str, np.ndarray]] = []
@@ -295,7 +345,7 @@ def run_members(
         while done < num_updates:
             active = min(chunk, num_updates - done)
             state, metrics = run(state, hp, jnp.int32(active))
-            metrics = {k: np.asarray(v)[:, :active] for k, v in metrics.items()}
+            metrics = {k: v[:members, :active] for k, v in _to_host(metrics).items()}
             bad = np.argwhere(~metrics["finite"])
             if len(bad):
                 member, update = min(map(tuple, bad), key=lambda mu: (mu[1], mu[0]))
@@ -343,6 +393,8 @@ def run_members(
     jax.block_until_ready(state)
     run_seconds = time.perf_counter() - start
     merged = {k: np.concatenate([p[k] for p in pieces], axis=1) for k in pieces[0]}
+    if padded != members:
+        state = jax.tree.map(lambda x: x[:members], state)
     return state, merged, compile_seconds, run_seconds, evaluations
 
 
@@ -389,7 +441,9 @@ def sweep(
     chunk_updates (updates per compiled chunk, default about a tenth of the run),
     progress (False, True/'table', 'bar'), on_chunk (callback(step, metrics)),
     run_dir, resume, checkpoint_every (chunks; 0 = only at the end), tensorboard,
-    on_divergence ('raise' or 'freeze'), eval_every (chunks), eval_episodes.
+    on_divergence ('raise' or 'freeze'), eval_every (chunks), eval_episodes,
+    devices (default all local devices: the member axis is sharded over them, padded to a
+    multiple of their count; the padding is dropped from the results).
     """
     options = dict(options or {})
     for name in list(axes):
@@ -422,4 +476,5 @@ RUN_OPTIONS = (
     "on_divergence",
     "eval_every",
     "eval_episodes",
+    "devices",
 )
