@@ -19,26 +19,11 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import train_curves  # noqa: E402
-from seed_figures import plot_seed_figure  # noqa: E402
+from seed_figures import members, plot_seed_figure  # noqa: E402
 
 import rcpo_jax  # noqa: E402
 
 FIXED_LAMBDAS = (0.0, 1e-5, 0.1, 1.0, 10.0, 100.0)
-
-
-def members(seeds: int, rcpo_lrs: list[float]) -> dict[str, list]:
-    axes = {"seed": [], "lagrange_init": [], "lagrange_lr": []}
-    for lam in FIXED_LAMBDAS:
-        for s in range(seeds):
-            axes["seed"].append(s)
-            axes["lagrange_init"].append(lam)
-            axes["lagrange_lr"].append(0.0)
-    for lr in rcpo_lrs:
-        for s in range(seeds):
-            axes["seed"].append(s)
-            axes["lagrange_init"].append(0.0)
-            axes["lagrange_lr"].append(lr)
-    return axes
 
 
 def main() -> None:
@@ -60,7 +45,7 @@ def main() -> None:
     path, _ = train_curves.run(
         args.preset,
         config,
-        members(args.seeds, args.rcpo_lr),
+        members(FIXED_LAMBDAS, args.seeds, args.rcpo_lr),
         eval_episodes=args.eval_episodes,
         name=f"reproduce_halfcheetah-{args.preset}",
         out=args.out,

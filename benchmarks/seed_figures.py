@@ -10,6 +10,17 @@ import numpy as np
 from rcpo_jax.plotting import group_labels, plot_panels
 
 
+def members(fixed_lambdas, seeds: int, rcpo_lrs) -> dict[str, list]:
+    """Sweep axes: each fixed lambda (lagrange_lr 0), then RCPO (lambda from 0) per lr, x seeds."""
+    axes = {"seed": [], "lagrange_init": [], "lagrange_lr": []}
+    for lam, lr in [(lam, 0.0) for lam in fixed_lambdas] + [(0.0, lr) for lr in rcpo_lrs]:
+        for s in range(seeds):
+            axes["seed"].append(s)
+            axes["lagrange_init"].append(float(lam))
+            axes["lagrange_lr"].append(float(lr))
+    return axes
+
+
 def plot_seed_figure(json_path: str, kind: str) -> list[str]:
     """Return + cost figure and, for RCPO members, a lambda figure; PNGs beside the JSON."""
     with open(json_path) as f:
