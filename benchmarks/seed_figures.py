@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 
 import numpy as np
 
+from rcpo_jax.config import Config
 from rcpo_jax.plotting import group_labels, plot_panels
 
 
@@ -28,7 +30,7 @@ def plot_seed_figure(json_path: str, kind: str) -> list[str]:
     curves = {k: np.asarray(v, np.float64) for k, v in data["curves"].items()}
     axes = data["axes"]
     labels = group_labels(axes, len(axes["seed"]))
-    limit = data["config"]["cost_limit"]
+    limit = Config.from_dict(data["config"]).effective_cost_limit
     stem = os.path.splitext(json_path)[0]
     if kind == "halfcheetah":
         cost_name, cost = "average torque (per step)", curves["rollout_cost"]
@@ -60,3 +62,39 @@ def plot_seed_figure(json_path: str, kind: str) -> list[str]:
             )
         )
     return paths
+
+
+def reproduce_main(
+    kind: str, description: str, fixed_lambdas, default_preset: str, default_rcpo_lr
+) -> None:
+    """The command line shared by reproduce_cartpole.py and reproduce_halfcheetah.py."""
+    import train_curves
+
+    import rcpo_jax
+
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--preset", default=default_preset)
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--rcpo-lr", type=float, nargs="+", default=list(default_rcpo_lr))
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--chunk-updates", type=int, default=None)
+    parser.add_argument("--out", default=None)
+    parser.add_argument("--plot", default=None, help="only draw the figures from this JSON")
+    args = parser.parse_args()
+    if args.plot:
+        for path in plot_seed_figure(args.plot, kind):
+            print(f"wrote {path}")
+        return
+    config = train_curves.parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
+    path, _ = train_curves.run(
+        args.preset,
+        config,
+        members(fixed_lambdas, args.seeds, args.rcpo_lr),
+        eval_episodes=args.eval_episodes,
+        name=f"reproduce_{kind}-{args.preset}",
+        out=args.out,
+        chunk_updates=args.chunk_updates,
+    )
+    for fig in plot_seed_figure(path, kind):
+        print(f"wrote {fig}")

@@ -16,6 +16,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rcpo_jax.config import Config  # noqa: E402
 from rcpo_jax.plotting import group_labels  # noqa: E402
 
 
@@ -24,7 +25,7 @@ def markdown(path: str, tolerance: float = 0.0) -> str:
         data = json.load(f)
     rows, axes = data["final"], data["axes"]
     labels = group_labels(axes, len(rows))
-    limit = data["config"]["cost_limit"]
+    limit = Config.from_dict(data["config"]).effective_cost_limit
     lines = [
         f"| member | seeds | return (eval) | cost per step (eval) | final lambda | C <= {limit:g}? |",
         "|---|---|---|---|---|---|",
