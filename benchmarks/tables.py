@@ -27,7 +27,8 @@ def markdown(path: str, tolerance: float = 0.0) -> str:
     labels = group_labels(axes, len(rows))
     limit = Config.from_dict(data["config"]).effective_cost_limit
     lines = [
-        f"| member | seeds | return (eval) | cost per step (eval) | final lambda | C <= {limit:g}? |",
+        "| member | seeds | return (eval) | cost per step (eval) | final lambda "
+        f"| C <= {limit:g}? |",
         "|---|---|---|---|---|---|",
     ]
     for label in dict.fromkeys(labels):
