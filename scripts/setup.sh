@@ -2,12 +2,16 @@
 # Create .venv with Python >= 3.12 and install rcpo_jax into it: `scripts/setup.sh [EXTRAS]`,
 # e.g. `scripts/setup.sh dev`. Python 3.12 because pip gives 3.11 at most jax 0.10.2, which
 # deadlocks in batched linear algebra on small CPUs; python3 is used when new enough, else
-# pyenv's newest 3.12+, else python3.13 / python3.12 on PATH.
+# pyenv's 3.12 (what the tests ran on), else a newer pyenv Python, else python3.12 / 3.13.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 new_enough() { "$1" -c 'import sys; sys.exit(sys.version_info < (3, 12))' 2>/dev/null; }
 PY=""
-for candidate in python3 $(ls -d "${PYENV_ROOT:-$HOME/.pyenv}"/versions/3.1[2-9]*/bin/python 2>/dev/null | sort -rV) python3.13 python3.12; do
+pyenv_root=${PYENV_ROOT:-$HOME/.pyenv}
+for candidate in python3 \
+    $(ls -d "$pyenv_root"/versions/3.12*/bin/python 2>/dev/null | sort -rV) \
+    $(ls -d "$pyenv_root"/versions/3.1[3-9]*/bin/python 2>/dev/null | sort -V) \
+    python3.12 python3.13; do
   if command -v "$candidate" >/dev/null 2>&1 && new_enough "$candidate"; then PY=$candidate; break; fi
 done
 if [ -z "$PY" ]; then

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib.util
 import os
 from typing import ClassVar
 
@@ -19,12 +20,15 @@ from rcpo_jax.envs.base import Env
 
 
 def model_path() -> str:
-    """Gymnasium's HalfCheetah MJCF file."""
-    import gymnasium.envs.mujoco
-
-    return os.path.join(
-        os.path.dirname(gymnasium.envs.mujoco.__file__), "assets", "half_cheetah.xml"
-    )
+    """Gymnasium's HalfCheetah MJCF file (found without importing Gymnasium's MuJoCo envs,
+    whose rendering module needs packages this library does not)."""
+    spec = importlib.util.find_spec("gymnasium")
+    if spec is None or spec.origin is None:
+        raise ModuleNotFoundError(
+            "env: halfcheetah needs Gymnasium's model file: pip install 'rcpo_jax[mujoco]'"
+        )
+    root = os.path.dirname(spec.origin)
+    return os.path.join(root, "envs", "mujoco", "assets", "half_cheetah.xml")
 
 
 @functools.lru_cache(maxsize=8)
