@@ -1,6 +1,6 @@
 """rcpo_jax: PPO under a constraint with Reward Constrained Policy Optimization, in pure JAX."""
 
-from rcpo_jax import envs
+from rcpo_jax import _cache, envs
 from rcpo_jax.config import Config, HyperParams
 from rcpo_jax.evaluate import evaluate, make_policy
 from rcpo_jax.plotting import plot
@@ -11,6 +11,8 @@ from rcpo_jax.runner import DivergenceError, Result, sweep, train
 from rcpo_jax.train import make_program, make_train
 
 __version__ = "0.1.0"
+
+compilation_cache_dir = _cache.enable()
 
 __all__ = [
     "Config",

@@ -132,3 +132,35 @@ def test_module_entry_point_runs(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert "compile" in proc.stdout
+
+
+def test_persistent_compilation_cache_switch(tmp_path):
+    code = (
+        "import rcpo_jax; from rcpo_jax import Config;"
+        "rcpo_jax.train(Config(total_timesteps=256, num_envs=8, num_steps=32));"
+        "print('CACHE', rcpo_jax.compilation_cache_dir)"
+    )
+    base = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("RCPO_JAX_NO_COMPILATION_CACHE", "JAX_COMPILATION_CACHE_DIR")
+    }
+    cache = tmp_path / "cache"
+    on = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env={**base, "RCPO_JAX_COMPILATION_CACHE": str(cache)},
+    )
+    assert on.returncode == 0, on.stderr
+    assert f"CACHE {cache}" in on.stdout and any(cache.iterdir())
+    off = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env={**base, "RCPO_JAX_NO_COMPILATION_CACHE": "1"},
+    )
+    assert off.returncode == 0, off.stderr
+    assert "CACHE None" in off.stdout
