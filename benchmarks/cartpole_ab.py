@@ -70,10 +70,14 @@ def main() -> None:
         )
         keys = jax.random.split(jax.random.PRNGKey(0), 1)
         peer_c = peer.lower(keys).compile()
-        fns = {
-            "rcpo_jax": lambda: run(jax.tree.map(jnp.copy, state), hp, jnp.int32(u)),
-            "peer": lambda: peer_c(keys),
-        }
+
+        def ours(run=run, state=state, hp=hp):
+            return run(jax.tree.map(jnp.copy, state), hp, jnp.int32(u))
+
+        def theirs(fn=peer_c, keys=keys):
+            return fn(keys)
+
+        fns = {"rcpo_jax": ours, "peer": theirs}
         times = {name: [] for name in fns}
         for fn in fns.values():
             jax.block_until_ready(fn())
