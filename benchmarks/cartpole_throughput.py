@@ -15,28 +15,19 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import jax.numpy as jnp  # noqa: E402
-from common import table, timed, write  # noqa: E402
+from common import table, time_chunks, write  # noqa: E402
 
 from rcpo_jax import Config  # noqa: E402
-from rcpo_jax.runner import compiled, stack_hyperparams  # noqa: E402
 
 
 def measure(config: Config, members: int, chunk_updates: int, chunks: int) -> dict:
-    init, run, compile_seconds = compiled(config, chunk_updates, members)
-    hp = stack_hyperparams([config.replace(seed=i) for i in range(members)])
-    state, _ = timed(lambda: init(hp))
-    n = jnp.int32(chunk_updates)
-    (state, _), warmup = timed(lambda: run(state, hp, n))
-    seconds = 0.0
-    for _ in range(chunks):
-        (state, _), dt = timed(lambda s=state: run(s, hp, n))
-        seconds += dt
-    steps = members * chunks * chunk_updates * config.batch_size
+    timing = time_chunks(config, members, chunk_updates, chunks)
+    seconds = sum(timing["chunk_s"])
+    steps = chunks * timing["steps_per_chunk"]
     return {
         "members": members,
-        "compile_s": compile_seconds,
-        "warmup_chunk_s": warmup,
+        "compile_s": timing["compile_s"],
+        "warmup_chunk_s": timing["warmup_s"],
         "run_s": seconds,
         "env_steps": steps,
         "steps_per_s": steps / seconds,

@@ -56,6 +56,34 @@ def timed(fn: Callable[[], Any]) -> tuple[Any, float]:
     return out, time.perf_counter() - start
 
 
+def time_chunks(config: Any, members: int, updates: int, repeats: int) -> dict[str, Any]:
+    """Time the compiled chunk of `updates` updates for an M-member sweep of `config`.
+
+    Compile is AOT and separate; one warm-up chunk, then `repeats` timed chunks (the state
+    threads through, as in a real run). Returns compile, warm-up, every chunk's seconds and
+    the steps per chunk (all members together).
+    """
+    import jax.numpy as jnp
+
+    from rcpo_jax.runner import compiled, stack_hyperparams
+
+    init, run, compile_s = compiled(config, updates, members)
+    hp = stack_hyperparams([config.replace(seed=i) for i in range(members)])
+    state, _ = timed(lambda: init(hp))
+    n = jnp.int32(updates)
+    (state, _), warmup_s = timed(lambda: run(state, hp, n))
+    chunks = []
+    for _ in range(repeats):
+        (state, _), dt = timed(lambda s=state: run(s, hp, n))
+        chunks.append(dt)
+    return {
+        "compile_s": compile_s,
+        "warmup_s": warmup_s,
+        "chunk_s": chunks,
+        "steps_per_chunk": members * updates * config.batch_size,
+    }
+
+
 def table(rows: list[dict[str, Any]], columns: Sequence[str]) -> str:
     def fmt(v):
         if isinstance(v, float):

@@ -29,30 +29,20 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
-from common import table, timed, write  # noqa: E402
+from common import table, time_chunks, timed, write  # noqa: E402
 
 import rcpo_jax  # noqa: E402
-from rcpo_jax.runner import compiled, stack_hyperparams  # noqa: E402
 
 
 def train_sps(config: rcpo_jax.Config, members: int, updates: int, repeats: int) -> dict:
     """Training steps/s (all members together) of an M-member sweep, compile separate."""
-    init, run, compile_s = compiled(config, updates, members)
-    hp = stack_hyperparams([config.replace(seed=i) for i in range(members)])
-    state = jax.block_until_ready(init(hp))
-    n = jnp.int32(updates)
-    (state, _), warmup_s = timed(lambda: run(state, hp, n))
-    best = []
-    for _ in range(repeats):
-        (state, _), dt = timed(lambda s=state: run(s, hp, n))
-        best.append(dt)
-    steps = members * updates * config.batch_size
-    seconds = sorted(best)[len(best) // 2]
+    timing = time_chunks(config, members, updates, repeats)
+    seconds = sorted(timing["chunk_s"])[repeats // 2]
     return {
-        "compile_s": compile_s,
-        "warmup_s": warmup_s,
+        "compile_s": timing["compile_s"],
+        "warmup_s": timing["warmup_s"],
         "chunk_s": seconds,
-        "steps_per_s": steps / seconds,
+        "steps_per_s": timing["steps_per_chunk"] / seconds,
     }
 
 

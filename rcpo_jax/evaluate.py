@@ -81,10 +81,26 @@ def evaluate(
             raise ValueError("config: evaluate(params, ...) needs the Config the params came from")
     if not isinstance(num_episodes, int) or isinstance(num_episodes, bool) or num_episodes <= 0:
         raise ValueError(f"num_episodes: must be a positive integer (got {num_episodes!r})")
+    if members is not None:
+        return evaluate_members(config, params, members, num_episodes, deterministic, seed)
+    fn = _episodes_fn(config.static_only(), num_episodes, bool(deterministic), None)
+    return summarize(fn(params, jax.random.PRNGKey(seed)))
+
+
+def evaluate_members(
+    config: Config,
+    params: dict[str, Any],
+    members: int,
+    num_episodes: int,
+    deterministic: bool = True,
+    seed: int = 0,
+) -> list[dict[str, float]]:
+    """Evaluate parameters stacked along a leading member axis in one vmapped program.
+
+    Only the first `members` rows are summarised (a sharded sweep may carry padding).
+    """
     fn = _episodes_fn(config.static_only(), num_episodes, bool(deterministic), members)
     stats = fn(params, jax.random.PRNGKey(seed))
-    if members is None:
-        return summarize(stats)
     return [summarize([x[i] for x in stats]) for i in range(members)]
 
 

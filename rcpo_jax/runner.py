@@ -350,7 +350,7 @@ def run_members(
             if len(bad):
                 member, update = min(map(tuple, bad), key=lambda mu: (mu[1], mu[0]))
                 message = _divergence_message(
-                    {k: np.concatenate([p[k] for p in pieces] + [metrics[k]], 1) for k in metrics},
+                    _concat([*pieces, metrics]),
                     configs,
                     axes,
                     (member, update),
@@ -372,8 +372,7 @@ def run_members(
             if directory:
                 directory.log(metrics)
                 if checkpoint_every and (chunks % checkpoint_every == 0 or done == num_updates):
-                    merged = {k: np.concatenate([p[k] for p in pieces], 1) for k in metrics}
-                    directory.save(done, state, merged)
+                    directory.save(done, state, _concat(pieces))
             if eval_every and (chunks % eval_every == 0 or done == num_updates):
                 evaluations.append(_evaluate_members(config, state, members, eval_episodes, done))
                 if directory:
@@ -392,18 +391,21 @@ def run_members(
             directory.close()
     jax.block_until_ready(state)
     run_seconds = time.perf_counter() - start
-    merged = {k: np.concatenate([p[k] for p in pieces], axis=1) for k in pieces[0]}
+    merged = _concat(pieces)
     if padded != members:
         state = jax.tree.map(lambda x: x[:members], state)
     return state, merged, compile_seconds, run_seconds, evaluations
 
 
-def _evaluate_members(config, state, members, num_episodes, done) -> dict[str, Any]:
-    from rcpo_jax.evaluate import _episodes_fn, summarize
+def _concat(pieces: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Chunks' `[members, updates]` metrics joined along the update axis."""
+    return {k: np.concatenate([p[k] for p in pieces], axis=1) for k in pieces[0]}
 
-    fn = _episodes_fn(config.static_only(), num_episodes, True, members)
-    stats = fn(_params(state), jax.random.PRNGKey(done))
-    rows = [summarize([x[i] for x in stats]) for i in range(members)]
+
+def _evaluate_members(config, state, members, num_episodes, done) -> dict[str, Any]:
+    from rcpo_jax.evaluate import evaluate_members
+
+    rows = evaluate_members(config, _params(state), members, num_episodes, seed=done)
     return {"update": done, "timesteps": done * config.batch_size, "members": rows}
 
 

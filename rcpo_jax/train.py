@@ -74,7 +74,7 @@ class Rollout:
     """What the rollout records, `[T, B, ...]`."""
 
     obs: jax.Array  # as the policy saw it (normalised when normalisation is on)
-    raw_obs: jax.Array
+    raw_obs: jax.Array | None  # only kept when normalisation needs it
     action: jax.Array
     log_prob: jax.Array
     value: jax.Array
@@ -202,7 +202,7 @@ def make_program(
                 discounted_return = jnp.where(next_timestep.done, 0.0, discounted_return)
             record = Rollout(
                 obs=obs,
-                raw_obs=timestep.obs,
+                raw_obs=timestep.obs if config.normalize_observations else None,
                 action=action,
                 log_prob=log_prob,
                 value=value,
