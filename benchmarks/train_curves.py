@@ -53,8 +53,13 @@ def run(
     out: str | None = None,
     max_points: int = 200,
     chunk_updates: int | None = None,
+    save_policies: bool = False,
 ) -> tuple[str, dict]:
-    """Train the sweep, evaluate every member, write JSON; returns (path, payload)."""
+    """Train the sweep, evaluate every member, write JSON; returns (path, payload).
+
+    With `save_policies` the trained sweep is also saved (`rcpo_jax.load(dir, member=i)`)
+    in a directory beside the JSON, for later evaluation, rendering and analysis.
+    """
     start = time.perf_counter()
     result = rcpo_jax.sweep(config, chunk_updates=chunk_updates, progress=True, **axes)
     wall = time.perf_counter() - start
@@ -96,6 +101,8 @@ def run(
         "curves": curves(result.metrics, max_points),
     }
     path = write(name or f"curves-{preset}", payload, out)
+    if save_policies:
+        print(f"saved policies to {result.save(os.path.splitext(path)[0] + '-policies')}")
     print(table(rows, list(rows[0])))
     print(table([timing], list(timing)))
     print(f"wrote {path}")
