@@ -1,6 +1,6 @@
 """Interleaved A/B of rcpo_jax against the PureJaxRL-style peer on CartPole, one member.
 
-    python benchmarks/cartpole_ab.py [--repeats 5] [--updates 50]
+    python -m benchmarks.cartpole_ab [--repeats 5] [--updates 50]
 
 Both programs are compiled first, then run alternately `--repeats` times; medians are
 reported, which keeps a busy machine's drift out of the ratio. With 1 and 4 PPO epochs, the
@@ -12,22 +12,19 @@ sampling actions; no GAE, no update), to see what share of an update it is.
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
-import peer_ppo  # noqa: E402
-from common import table, write  # noqa: E402
-
-import rcpo_jax  # noqa: E402
-from rcpo_jax import networks  # noqa: E402
-from rcpo_jax.runner import compiled, stack_hyperparams  # noqa: E402
-from rcpo_jax.train import make_env, make_networks  # noqa: E402
+import rcpo_jax
+from benchmarks import peer_ppo
+from benchmarks.common import table, write
+from rcpo_jax import networks
+from rcpo_jax.acting import make_env, make_networks
+from rcpo_jax.compiling import compiled
+from rcpo_jax.config import stack_hyperparams
 
 
 def rollout_only(config: rcpo_jax.Config, updates: int):

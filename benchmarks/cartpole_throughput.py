@@ -1,6 +1,6 @@
 """CartPole training throughput of `train` and of sweeps of 1, 8 and 64 members.
 
-    python benchmarks/cartpole_throughput.py [--members 1 8 64] [--chunks 5]
+    python -m benchmarks.cartpole_throughput [--members 1 8 64] [--chunks 5]
 
 Compile time is measured separately (AOT lower + compile of the chunk program); the run
 is timed over `--chunks` chunks of `--chunk-updates` updates after one warm-up chunk,
@@ -10,14 +10,9 @@ with `block_until_ready` before each clock read.
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from common import table, time_chunks, write  # noqa: E402
-
-from rcpo_jax import Config  # noqa: E402
+from benchmarks.common import table, time_chunks, write
+from rcpo_jax import Config
 
 
 def measure(config: Config, members: int, chunk_updates: int, chunks: int) -> dict:

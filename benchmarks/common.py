@@ -65,7 +65,8 @@ def time_chunks(config: Any, members: int, updates: int, repeats: int) -> dict[s
     """
     import jax.numpy as jnp
 
-    from rcpo_jax.runner import compiled, stack_hyperparams
+    from rcpo_jax.compiling import compiled
+    from rcpo_jax.config import stack_hyperparams
 
     init, run, compile_s = compiled(config, updates, members)
     hp = stack_hyperparams([config.replace(seed=i) for i in range(members)])

@@ -1,6 +1,6 @@
 """Compile time of a first and a second process training the same config (persistent cache).
 
-    python benchmarks/compile_cache.py [--preset cartpole-seed] [--set total_timesteps=...]
+    python -m benchmarks.compile_cache [--preset cartpole-seed] [--set total_timesteps=...]
 
 Each start is a fresh Python process sharing one new, empty cache folder; the first compiles
 and writes the cache, the second should load from it. Also measured: a process with the cache
@@ -16,13 +16,12 @@ import subprocess
 import sys
 import tempfile
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from common import table, write  # noqa: E402
+from benchmarks.common import table, write
 
 CHILD = """
 import json, sys, time
 start = time.perf_counter()
+import jax
 import rcpo_jax
 from rcpo_jax.cli import parse_axes
 config = rcpo_jax.Config.preset(sys.argv[1])
@@ -30,7 +29,7 @@ changes = {k: v[0] for k, v in parse_axes(sys.argv[2:], config).items()}
 config = config.replace(**changes)
 result = rcpo_jax.train(config)
 print("RESULT " + json.dumps({"compile_s": result.compile_seconds, "run_s": result.run_seconds,
-      "process_s": time.perf_counter() - start, "cache": rcpo_jax.compilation_cache_dir}))
+      "process_s": time.perf_counter() - start, "cache": jax.config.jax_compilation_cache_dir}))
 """
 
 

@@ -1,7 +1,7 @@
 """Does a preset learn? Plain PPO (lambda fixed at 0) over seeds, evaluated, as one sweep.
 
-    python benchmarks/learning.py --preset halfcheetah-seed --seeds 3 --steps 1000000
-    python benchmarks/learning.py --preset halfcheetah-seed --seeds 3 --figure   # + seed figure
+    python -m benchmarks.learning --preset halfcheetah-seed --seeds 3 --steps 1000000
+    python -m benchmarks.learning --preset halfcheetah-seed --seeds 3 --figure   # + seed figure
 
 Every member trains for `--steps` environment steps in one vmapped sweep; after training each
 is evaluated on `--eval-episodes` fresh episodes with the deterministic policy (per-episode
@@ -15,15 +15,10 @@ evaluation, config, device, versions, wall and compile time) goes to benchmarks/
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import train_curves  # noqa: E402
-from seed_figures import plot_seed_figure  # noqa: E402
-
-import rcpo_jax  # noqa: E402
+import rcpo_jax
+from benchmarks import train_curves
+from benchmarks.seed_figures import plot_seed_figure
 
 FIGURE_LAMBDAS = (1e-5, 0.1, 1.0, 10.0, 100.0)
 

@@ -1,7 +1,7 @@
 """The seed's CartPole example as one vmapped sweep: fixed lambda against RCPO (cost = cart x).
 
-    python benchmarks/reproduce_cartpole.py                 # CPU, about half a minute
-    python benchmarks/reproduce_cartpole.py --plot benchmarks/results/<file>.json
+    python -m benchmarks.reproduce_cartpole                 # CPU, about half a minute
+    python -m benchmarks.reproduce_cartpole --plot benchmarks/results/<file>.json
 
 Members: fixed lambda in {0, 1, 10, 100, 1e6} (lagrange_lr = 0) and RCPO (lambda learned
 from 0) at each of `--rcpo-lr`, times `--seeds` seeds, all in one `sweep` call. Writes the JSON
@@ -12,12 +12,7 @@ the cost limit dashed and the safe zone x < alpha shaded; lambda against timeste
 
 from __future__ import annotations
 
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from seed_figures import reproduce_main  # noqa: E402
+from benchmarks.seed_figures import reproduce_main
 
 FIXED_LAMBDAS = (0.0, 1.0, 10.0, 100.0, 1e6)
 

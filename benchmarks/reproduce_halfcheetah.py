@@ -1,7 +1,7 @@
 """The seed's HalfCheetah figure as one vmapped program: fixed lambda against RCPO, 3+ seeds each.
 
-    python benchmarks/reproduce_halfcheetah.py --preset halfcheetah-fast   # GPU, minutes
-    python benchmarks/reproduce_halfcheetah.py --plot benchmarks/results/<file>.json
+    python -m benchmarks.reproduce_halfcheetah --preset halfcheetah-fast   # GPU, minutes
+    python -m benchmarks.reproduce_halfcheetah --plot benchmarks/results/<file>.json
 
 Members: fixed lambda in {0, 1e-5, 0.1, 1, 10, 100} (lagrange_lr = 0) and RCPO (lambda learned
 from 0) at each of `--rcpo-lr`, times `--seeds` seeds, all in one `sweep` call. Writes the JSON
@@ -12,12 +12,7 @@ seeds, the cost limit dashed; lambda against timesteps for RCPO).
 
 from __future__ import annotations
 
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from seed_figures import reproduce_main  # noqa: E402
+from benchmarks.seed_figures import reproduce_main
 
 FIXED_LAMBDAS = (0.0, 1e-5, 0.1, 1.0, 10.0, 100.0)
 

@@ -68,9 +68,8 @@ def reproduce_main(
     kind: str, description: str, fixed_lambdas, default_preset: str, default_rcpo_lr
 ) -> None:
     """The command line shared by reproduce_cartpole.py and reproduce_halfcheetah.py."""
-    import train_curves
-
     import rcpo_jax
+    from benchmarks import train_curves
 
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--preset", default=default_preset)

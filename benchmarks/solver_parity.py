@@ -1,6 +1,6 @@
 """HalfCheetah: MJX solver iteration counts against Gymnasium's HalfCheetah-v5 (MuJoCo C).
 
-    python benchmarks/solver_parity.py
+    python -m benchmarks.solver_parity
 
 From the same initial state and 100 random actions, the largest observation and reward gap
 to Gymnasium after 1, 5, 10, 20 and 100 steps, for several (iterations, ls_iterations). The
@@ -10,18 +10,13 @@ mean equal trajectories.
 
 from __future__ import annotations
 
-import os
-import sys
+import gymnasium
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import gymnasium  # noqa: E402
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
-from common import table, write  # noqa: E402
-
-from rcpo_jax import envs  # noqa: E402
+from benchmarks.common import table, write
+from rcpo_jax import envs
 
 SETTINGS = [(100, 50), (4, 8), (4, 4), (2, 4), (1, 1)]
 HORIZONS = (1, 5, 10, 20, 100)

@@ -1,6 +1,6 @@
 """Markdown tables for the README from reproduce_* JSON files.
 
-    python benchmarks/tables.py benchmarks/results/reproduce_cartpole-....json
+    python -m benchmarks.tables benchmarks/results/reproduce_cartpole-....json
 
 Per group of members (one lambda or one RCPO learning rate, over seeds): the evaluation
 return and per-step cost (mean and spread over seeds, deterministic policy on fresh
@@ -15,9 +15,8 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rcpo_jax.config import Config  # noqa: E402
-from rcpo_jax.plotting import group_labels  # noqa: E402
+from rcpo_jax.config import Config
+from rcpo_jax.plotting import group_labels
 
 
 def markdown(path: str, tolerance: float = 0.0) -> str:

@@ -1,6 +1,6 @@
 """Throughput side by side, one process, one device: raw MJX, rcpo_jax, Brax PPO, CartPole peer.
 
-    python benchmarks/throughput.py [--sections cartpole halfcheetah brax]
+    python -m benchmarks.throughput [--sections cartpole halfcheetah brax]
         [--members 1 8 32 128] [--envs-per-member 256] [--updates 4]
 
 - halfcheetah: for each sweep size M, raw MJX steps/s of this library's `halfcheetah` env at
@@ -21,17 +21,13 @@ chunk, then `--repeats` timed chunks with block_until_ready before each clock re
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import jax
+import jax.numpy as jnp
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-from common import table, time_chunks, timed, write  # noqa: E402
-
-import rcpo_jax  # noqa: E402
+import rcpo_jax
+from benchmarks.common import table, time_chunks, timed, write
 
 
 def train_sps(config: rcpo_jax.Config, members: int, updates: int, repeats: int) -> dict:
@@ -200,7 +196,11 @@ def brax_section(args, total_envs: int) -> list[dict]:
 
 
 def cartpole_section(args) -> list[dict]:
-    import peer_ppo
+    try:
+        import gymnax  # noqa: F401  (the peer's env)
+    except ModuleNotFoundError:
+        return [{"what": "cartpole", "skipped": "gymnax is not installed (the peer's env)"}]
+    from benchmarks import peer_ppo
 
     rows = []
     config = rcpo_jax.Config(total_timesteps=8 * 128 * 1000)

@@ -1,6 +1,6 @@
 """Train a preset (optionally a vmapped sweep) and record learning curves, wall and compile time.
 
-    python benchmarks/train_curves.py --preset halfcheetah-fast \
+    python -m benchmarks.train_curves --preset halfcheetah-fast \
         --sweep seed=0,1 --sweep actor_lr=3e-4,1e-3 [--set total_timesteps=1000000] \
         [--eval-episodes 10] [--name NAME] [--out DIR]
 
@@ -13,16 +13,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import numpy as np
 
-import numpy as np  # noqa: E402
-from common import table, write  # noqa: E402
-
-import rcpo_jax  # noqa: E402
-from rcpo_jax.cli import parse_axes  # noqa: E402
+import rcpo_jax
+from benchmarks.common import table, write
+from rcpo_jax.cli import parse_axes
 
 CURVES = ("timesteps", "episode_return", "episode_cost", "rollout_cost", "lagrange_multiplier")
 

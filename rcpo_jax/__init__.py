@@ -1,18 +1,22 @@
-"""rcpo_jax: PPO under a constraint with Reward Constrained Policy Optimization, in pure JAX."""
+"""rcpo_jax: PPO under a constraint with Reward Constrained Policy Optimization, in pure JAX.
 
-from rcpo_jax import _cache, envs
+Importing the package changes nothing in JAX's configuration: the persistent compilation
+cache is turned on by the first `train` or `sweep` (see `enable_compilation_cache`).
+"""
+
+from rcpo_jax import envs
+from rcpo_jax.compiling import enable_compilation_cache
 from rcpo_jax.config import Config, HyperParams
 from rcpo_jax.evaluate import evaluate, make_policy
 from rcpo_jax.plotting import plot
 from rcpo_jax.policy_io import Policy, load
+from rcpo_jax.program import make_program, make_train
 from rcpo_jax.render import render
+from rcpo_jax.result import Result
 from rcpo_jax.rundir import load_run
-from rcpo_jax.runner import DivergenceError, Result, sweep, train
-from rcpo_jax.train import make_program, make_train
+from rcpo_jax.runner import DivergenceError, RunOptions, sweep, train
 
 __version__ = "0.1.0"
-
-compilation_cache_dir = _cache.enable()
 
 __all__ = [
     "Config",
@@ -20,6 +24,8 @@ __all__ = [
     "HyperParams",
     "Policy",
     "Result",
+    "RunOptions",
+    "enable_compilation_cache",
     "envs",
     "evaluate",
     "load",

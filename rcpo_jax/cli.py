@@ -12,17 +12,7 @@ from typing import Any
 import numpy as np
 
 from rcpo_jax import presets
-from rcpo_jax.config import Config, field_help, static_field_names
-
-_TYPES = {"int": int, "float": float, "str": str, "bool": bool}
-
-
-def _field_type(field: dataclasses.Field) -> str:
-    """'int', 'float', 'str', 'bool' or 'tuple' (Optional[...] reads as its inner type)."""
-    return str(field.type).split("[")[0].split(" |")[0]
-
-
-_FIELDS = {f.name: f for f in dataclasses.fields(Config)}
+from rcpo_jax.config import Config, field_help, field_type, static_field_names
 
 
 def add_config_flags(parser: argparse.ArgumentParser) -> None:
@@ -37,8 +27,8 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
         flag = "--" + field.name.replace("_", "-")
         kind = "static" if field.name in static_field_names() else "traced"
         text = f"[{kind}] {help_text[field.name]} (default: {getattr(defaults, field.name)})"
-        ftype = _field_type(field)
-        if ftype == "bool":
+        ftype = field_type(field.name)
+        if ftype is bool:
             group.add_argument(
                 flag,
                 dest=field.name,
@@ -46,17 +36,17 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
                 action=argparse.BooleanOptionalAction,
                 help=text,
             )
-        elif ftype == "tuple":
+        elif ftype is tuple:
             group.add_argument(
                 flag, dest=field.name, default=None, type=int, nargs="+", metavar="N", help=text
             )
         else:
-            group.add_argument(flag, dest=field.name, default=None, type=_TYPES[ftype], help=text)
+            group.add_argument(flag, dest=field.name, default=None, type=ftype, help=text)
 
 
 def config_from_args(args: argparse.Namespace) -> Config:
     """The Config the flags describe: preset (or defaults) with the given fields replaced."""
-    base = presets.get(args.preset) if args.preset else Config()
+    base = Config.preset(args.preset) if args.preset else Config()
     changes = {
         f.name: getattr(args, f.name)
         for f in dataclasses.fields(Config)
@@ -77,7 +67,7 @@ def parse_axes(specs: list[str], config: Config) -> dict[str, list[Any]]:
             raise ValueError(f"--sweep: expected NAME=V1,V2,... (got {spec!r})")
         if not hasattr(config, name):
             raise ValueError(f"{name}: not a Config field (in --sweep {spec!r})")
-        cast = _TYPES[_field_type(_FIELDS[name])]
+        cast = field_type(name)
         try:
             axes[name] = [cast(v) for v in values.split(",")]
         except ValueError:
@@ -225,7 +215,7 @@ def _train(args, parser) -> int:
         if axes is None:
             result = runner.train(config, **options)
         else:
-            result = runner.sweep(config, options=options, **axes)
+            result = runner.sweep(config, **options, **axes)
     except (ValueError, FileExistsError) as err:
         parser.error(str(err))
     print(summary(result))

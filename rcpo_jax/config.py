@@ -4,21 +4,29 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from typing import Any
 
+import jax
 import jax.numpy as jnp
 from flax import struct
 
+from rcpo_jax import presets
+from rcpo_jax.lagrange import ESTIMATES as CONSTRAINT_ESTIMATES
+
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
-CONSTRAINT_ESTIMATES = ("episodes", "rollout")
 
 
 def _static(default: Any, help: str) -> Any:
-    return dataclasses.field(default=default, metadata={"static": True, "help": help})
+    kind = type(default)
+    return dataclasses.field(default=default, metadata={"static": True, "help": help, "type": kind})
 
 
-def _traced(default: Any, help: str) -> Any:
-    return dataclasses.field(default=default, metadata={"static": False, "help": help})
+def _traced(default: Any, help: str, kind: type | None = None) -> Any:
+    kind = kind or type(default)
+    return dataclasses.field(
+        default=default, metadata={"static": False, "help": help, "type": kind}
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +65,7 @@ class Config:
         None,
         "constraint threshold alpha (per-step average cost): the run aims for C <= alpha; "
         "None = the env's default (cartpole -2.0, halfcheetah 0.25, halfcheetah_velocity 0.025)",
+        kind=float,
     )
     gamma: float = _traced(0.99, "discount factor, in (0, 1]")
     gae_lambda: float = _traced(0.95, "GAE trace parameter, in [0, 1]")
@@ -138,9 +147,15 @@ class Config:
     @classmethod
     def preset(cls, name: str, **changes: Any) -> Config:
         """A named preset (see rcpo_jax.presets.PRESETS), optionally with fields changed."""
-        from rcpo_jax.presets import get
+        if name not in presets.PRESETS:
+            raise ValueError(f"preset: must be one of {presets.names()} (got {name!r})")
+        return cls(**presets.PRESETS[name]).replace(**changes)
 
-        return get(name).replace(**changes)
+    def member(self, axes: dict[str, Sequence[Any]] | None, index: int) -> Config:
+        """The config of sweep member `index` of the (zipped) `axes`; this config without axes."""
+        if not axes:
+            return self
+        return self.replace(**{k: v[index] for k, v in axes.items()})
 
 
 @struct.dataclass
@@ -176,6 +191,16 @@ def traced_field_names() -> list[str]:
 
 def field_help() -> dict[str, str]:
     return {f.name: f.metadata["help"] for f in dataclasses.fields(Config)}
+
+
+def field_type(name: str) -> type:
+    """The Python type of a field's values (int, float, str, bool or tuple)."""
+    return {f.name: f.metadata["type"] for f in dataclasses.fields(Config)}[name]
+
+
+def stack_hyperparams(configs: Sequence[Config]) -> HyperParams:
+    """Stack members' hyperparameters along a leading (member) axis."""
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *[c.hyperparams() for c in configs])
 
 
 def _fail(name: str, allowed: str, value: Any) -> None:

@@ -7,50 +7,29 @@ from collections.abc import Callable
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from rcpo_jax import networks, normalize
+from rcpo_jax import acting
 from rcpo_jax.config import Config
 from rcpo_jax.envs.base import Env
 
 
-def policy_apply(config: Config, env: Env) -> Callable:
-    """`apply(params, obs, key=None) -> action`: the mode without a key, else a sample."""
-    from rcpo_jax.train import make_networks
-
-    actor, _ = make_networks(config, env)
-
-    def apply(params: dict[str, Any], obs: jax.Array, key: jax.Array | None = None) -> jax.Array:
-        if config.normalize_observations:
-            obs = normalize.normalize(params["obs_stats"], obs)
-        dist = actor.apply(params["actor"], obs)
-        if key is None:
-            return networks.mode(dist, env.discrete)
-        return networks.sample(key, dist, env.discrete)
-
-    return apply
-
-
 def make_policy(config: Config, params: dict[str, Any], env: Env | None = None) -> Callable:
     """`policy(obs, key=None) -> action` for one set of trained parameters."""
-    from rcpo_jax.train import make_env
-
-    apply = policy_apply(config, env or make_env(config))
+    apply = acting.policy_apply(config, env or acting.make_env(config))
     return functools.partial(apply, params)
 
 
 @functools.lru_cache(maxsize=32)
 def _episodes_fn(config: Config, num_episodes: int, deterministic: bool, members: int | None):
     """A jitted `fn(params, key) -> (return, cost, length)`, cached per static shape."""
-    from rcpo_jax.train import make_env
-
-    env = make_env(config)
-    apply = policy_apply(config, env)
+    env = acting.make_env(config)
+    apply = acting.policy_apply(config, env)
 
     def episodes(params, key):
-        policy = functools.partial(apply, params)
-        return run_episodes(env, policy, num_episodes, deterministic, key)
+        return run_episodes(
+            env, acting.acting_policy(apply, params, deterministic), num_episodes, key
+        )
 
     if members is None:
         return jax.jit(episodes)
@@ -119,23 +98,9 @@ def summarize(stats) -> dict[str, float]:
     }
 
 
-def run_episodes(env: Env, policy: Callable, num_episodes: int, deterministic: bool, key):
+def run_episodes(env: Env, policy: acting.PolicyFn, num_episodes: int, key: jax.Array):
     """Episode return, cost sum and length `[num_episodes]`: the first episode of each env."""
     reset_key, act_key = jax.random.split(key)
     timestep = jax.vmap(env.reset)(jax.random.split(reset_key, num_episodes))
-    zeros = jnp.zeros(num_episodes, jnp.float32)
-    init = (timestep, zeros, zeros, zeros, jnp.zeros(num_episodes, bool))
-
-    def body(carry, step_key):
-        timestep, ret, cost, length, finished = carry
-        action = policy(timestep.obs, None if deterministic else step_key)
-        timestep = jax.vmap(env.step)(timestep, action)
-        first_end = timestep.done & ~finished
-        ret = jnp.where(first_end, timestep.finished.episode_return, ret)
-        cost = jnp.where(first_end, timestep.finished.episode_cost, cost)
-        length = jnp.where(first_end, timestep.finished.episode_length, length)
-        return (timestep, ret, cost, length, finished | timestep.done), None
-
-    keys = jax.random.split(act_key, env.max_episode_steps)
-    (_, ret, cost, length, _), _ = jax.lax.scan(body, init, keys)
-    return ret, cost, length
+    _, traj = acting.unroll(env, policy, timestep, act_key, env.max_episode_steps)
+    return acting.first_episodes(traj)

@@ -53,3 +53,31 @@ def scale(stats: RunningStats, x: jax.Array) -> jax.Array:
 def normalize(stats: RunningStats, obs: jax.Array) -> jax.Array:
     """`(obs - mean) / sqrt(var + 1e-8)`, clipped to [-10, 10]."""
     return jnp.clip((obs - stats.mean) / jnp.sqrt(stats.variance + EPS), -CLIP, CLIP)
+
+
+def scale_rewards(
+    stats: RunningStats,
+    discounted_return: jax.Array,
+    rewards: jax.Array,
+    done: jax.Array,
+    gamma: jax.Array,
+) -> tuple[RunningStats, jax.Array, jax.Array]:
+    """SB3's VecNormalize reward scaling over a rollout `[T, B]`, step by step.
+
+    Each step updates the running discounted return `[B]` and its statistics, then divides
+    that step's reward by the running std; the return restarts where an episode ended.
+    Returns (stats, discounted_return, scaled rewards `[T, B]`).
+    """
+
+    def step(carry, inputs):
+        stats, ret = carry
+        reward, end = inputs
+        ret = ret * gamma + reward
+        stats = update(stats, ret[:, None])
+        scaled = scale(stats, reward[:, None])[:, 0]
+        return (stats, jnp.where(end, 0.0, ret)), scaled
+
+    (stats, discounted_return), scaled = jax.lax.scan(
+        step, (stats, discounted_return), (rewards, done)
+    )
+    return stats, discounted_return, scaled

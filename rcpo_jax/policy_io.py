@@ -13,13 +13,14 @@ import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
+from rcpo_jax import acting
 from rcpo_jax.config import Config
 from rcpo_jax.normalize import RunningStats
 
 FORMAT = "rcpo_jax-policy-1"
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(repr=False)
 class Policy:
     """A trained policy: `policy(obs, key=None) -> action` (the mode without a key)."""
 
@@ -29,11 +30,12 @@ class Policy:
     member: int | None = None
 
     def __post_init__(self) -> None:
-        from rcpo_jax.evaluate import policy_apply
-        from rcpo_jax.train import make_env
+        self.env = acting.make_env(self.config)
+        self._apply = jax.jit(acting.policy_apply(self.config, self.env))
 
-        self.env = make_env(self.config)
-        self._apply = jax.jit(policy_apply(self.config, self.env))
+    def __repr__(self) -> str:
+        member = "" if self.member is None else f", member={self.member}"
+        return f"Policy(env={self.config.env!r}{member}, hidden_sizes={self.config.hidden_sizes})"
 
     def __call__(self, obs: Any, key: jax.Array | None = None) -> jax.Array:
         return self._apply(self.params, jnp.asarray(obs, jnp.float32), key)
@@ -80,7 +82,7 @@ def load(path: str, member: int | None = None) -> Policy:
         if member is None or not 0 <= member < size:
             raise ValueError(f"member: {path} holds a sweep; pass member in [0, {size})")
         params = jax.tree.map(lambda x: x[member], params)
-        config = config.replace(**{k: v[member] for k, v in axes.items()})
+        config = config.member(axes, member)
     elif member is not None:
         raise ValueError(f"member: {path} holds a single run; leave member out")
     params = jax.tree.map(jnp.asarray, params)

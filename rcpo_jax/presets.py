@@ -1,8 +1,9 @@
-"""Named configurations: the seed's experiments and tuned variants (`Config.preset(name)`)."""
+"""Named configurations, as plain field dicts: the seed's experiments and faster variants.
+
+`Config.preset(name, **changes)` builds one; this module holds only data.
+"""
 
 from __future__ import annotations
-
-from rcpo_jax.config import Config
 
 # The RL Zoo's PPO hyperparameters for HalfCheetah, which the seed ran in SB3: 512
 # transitions per rollout, minibatch 64, 20 epochs, constant lr 2.0633e-5, obs and reward
@@ -78,10 +79,3 @@ PRESETS: dict[str, dict] = {
 def names() -> list[str]:
     """The preset names."""
     return sorted(PRESETS)
-
-
-def get(name: str) -> Config:
-    """The Config of a preset."""
-    if name not in PRESETS:
-        raise ValueError(f"preset: must be one of {names()} (got {name!r})")
-    return Config(**PRESETS[name])

@@ -20,6 +20,7 @@ import jax
 import numpy as np
 
 from rcpo_jax.config import Config
+from rcpo_jax.result import Result
 
 CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.jsonl"
@@ -184,10 +185,8 @@ def read_log(path: str) -> dict[str, np.ndarray]:
     return {k: np.asarray([r[k] for r in rows]).T for k in rows[0]}
 
 
-def load_run(path: str):
-    """A Result from a run directory's log and config (params from its saved policy, if any)."""
-    from rcpo_jax.runner import Result
-
+def load_run(path: str) -> Result:
+    """A Result from a run directory's log and config (no parameters: see run_dir/policy)."""
     with open(os.path.join(path, CONFIG_FILE)) as f:
         saved = json.load(f)
     config, axes = Config.from_dict(saved["config"]), saved["axes"]

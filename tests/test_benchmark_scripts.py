@@ -15,7 +15,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 def test_reproduce_cartpole_writes_json_and_figures(tmp_path):
     cmd = [
         sys.executable,
-        os.path.join(ROOT, "benchmarks", "reproduce_cartpole.py"),
+        "-m",
+        "benchmarks.reproduce_cartpole",
         "--seeds",
         "1",
         "--set",
@@ -26,7 +27,7 @@ def test_reproduce_cartpole_writes_json_and_figures(tmp_path):
         str(tmp_path),
     ]
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=280, env=env)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=280, env=env, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     (path,) = glob.glob(str(tmp_path / "reproduce_cartpole-*.json"))
     data = json.load(open(path))

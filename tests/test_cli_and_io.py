@@ -1,5 +1,6 @@
 """CLI train/sweep/plot/eval on a tiny CartPole run, save/load round trip, plots, the notebook."""
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -11,6 +12,7 @@ import pytest
 
 import rcpo_jax
 from rcpo_jax import Config
+from rcpo_jax.config import static_field_names, traced_field_names
 from rcpo_jax.cli import main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -63,9 +65,13 @@ def test_help_explains_every_field(capsys):
     with pytest.raises(SystemExit):
         main(["train", "--help"])
     text = capsys.readouterr().out
-    for flag in ("--lagrange-lr", "--cost-limit", "--num-envs", "--hidden-sizes", "--preset"):
-        assert flag in text
-    assert "[traced]" in text and "[static]" in text
+    for field in dataclasses.fields(Config):
+        flag = "--" + field.name.replace("_", "-")
+        assert flag in text, flag
+        assert field.metadata["help"].split()[0] in text, field.name
+    assert "--preset" in text
+    assert text.count("[traced]") == len(traced_field_names())
+    assert text.count("[static]") == len(static_field_names())
 
 
 def test_save_load_round_trip_gives_the_same_actions(tmp_path):
@@ -136,9 +142,10 @@ def test_module_entry_point_runs(tmp_path):
 
 def test_persistent_compilation_cache_switch(tmp_path):
     code = (
-        "import rcpo_jax; from rcpo_jax import Config;"
+        "import jax, rcpo_jax; from rcpo_jax import Config;"
+        "print('IMPORTED', jax.config.jax_compilation_cache_dir or None);"
         "rcpo_jax.train(Config(total_timesteps=256, num_envs=8, num_steps=32));"
-        "print('CACHE', rcpo_jax.compilation_cache_dir)"
+        "print('CACHE', jax.config.jax_compilation_cache_dir or None)"
     )
     base = {
         k: v
@@ -154,6 +161,7 @@ def test_persistent_compilation_cache_switch(tmp_path):
         env={**base, "RCPO_JAX_COMPILATION_CACHE": str(cache)},
     )
     assert on.returncode == 0, on.stderr
+    assert "IMPORTED None" in on.stdout  # importing the package configures nothing
     assert f"CACHE {cache}" in on.stdout and any(cache.iterdir())
     off = subprocess.run(
         [sys.executable, "-c", code],

@@ -22,15 +22,18 @@ def test_running_stats_match_numpy():
     np.testing.assert_allclose(normalize.normalize(stats, x), expected, rtol=1e-4, atol=1e-4)
 
 
-def test_update_is_deterministic_and_order_of_batches_matters_only_by_rounding():
+def test_merging_batches_equals_one_batch_and_order_matters_only_by_rounding():
     rng = np.random.default_rng(1)
-    a, b = rng.normal(size=(10, 3)), rng.normal(size=(20, 3))
+    a, b = rng.normal(1.0, 2.0, size=(10, 3)), rng.normal(-1.0, 0.5, size=(20, 3))
     s0 = normalize.RunningStats.zeros(3)
     ab = normalize.update(normalize.update(s0, a), b)
-    again = normalize.update(normalize.update(s0, a), b)
-    np.testing.assert_array_equal(ab.m2, again.m2)
+    whole = normalize.update(s0, np.concatenate([a, b]))
+    assert float(ab.count) == float(whole.count) == 30
+    np.testing.assert_allclose(ab.mean, whole.mean, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(ab.m2, whole.m2, rtol=1e-5, atol=1e-5)
     ba = normalize.update(normalize.update(s0, b), a)
     np.testing.assert_allclose(ab.mean, ba.mean, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(ab.m2, ba.m2, rtol=1e-5, atol=1e-5)
 
 
 def test_empty_stats_are_identity_like():

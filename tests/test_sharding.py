@@ -14,7 +14,7 @@ SCRIPT = textwrap.dedent(
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
     os.environ["JAX_PLATFORMS"] = "cpu"
     import jax, numpy as np, rcpo_jax
-    from rcpo_jax.runner import member_sharding
+    from rcpo_jax.compiling import member_sharding
 
     assert jax.device_count() == 4
     config = rcpo_jax.Config(total_timesteps=8 * 32 * 6, num_envs=8, num_steps=32)
@@ -29,7 +29,10 @@ SCRIPT = textwrap.dedent(
                "state_members": int(jax.tree.leaves(sharded.state)[0].shape[0])}
         for k in ("episode_return", "episode_length", "policy_loss", "lagrange_multiplier"):
             a, b = sharded.metrics[k], single.metrics[k]
-            row[k] = float(np.nanmax(np.abs(a[:, :3] - b[:, :3]))) if np.isfinite(b).any() else 0.0
+            a, b = a[:, :3], b[:, :3]
+            row[k + "_nan_equal"] = bool(np.array_equal(np.isnan(a), np.isnan(b)))
+            both = np.isfinite(a) & np.isfinite(b)
+            row[k] = float(np.max(np.abs(a - b)[both])) if both.any() else 0.0
         fixed = [i for i in range(members) if axes["lagrange_lr"][i] == 0.0]
         row["fixed_exact"] = bool(
             np.array_equal(sharded.metrics["lagrange_multiplier"][fixed],
@@ -61,3 +64,4 @@ def test_sharded_sweep_equals_unsharded(tmp_path):
         assert row["fixed_exact"]
         for k in ("episode_return", "episode_length", "policy_loss", "lagrange_multiplier"):
             assert row[k] <= 1e-4, (members, k, row[k])
+            assert row[k + "_nan_equal"], (members, k)

@@ -78,6 +78,13 @@ def test_sweep_member_equals_single_run_and_compiles_once():
         jax.monitoring.unregister_event_duration_listener(listener)
     assert not [e for e in compiles if "compile" in e], compiles
     assert not np.array_equal(other.metrics["episode_return"], swept.metrics["episode_return"])
+    # Positive control: a static change (the rollout length) does compile.
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        rcpo_jax.sweep(config.replace(num_steps=16), seed=[7, 8, 9])
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert [e for e in compiles if "compile" in e]
 
 
 def test_chunked_equals_single_chunk():

@@ -81,6 +81,19 @@ class Env:
         """A fresh env state and its observation."""
         raise NotImplementedError
 
+    @property
+    def frame_seconds(self) -> float:
+        """Simulated seconds per step (a rendered episode plays at this rate)."""
+        raise NotImplementedError(f"{type(self).__name__} does not say its frame time")
+
+    def render_state(self, timestep: Timestep) -> Any:
+        """What a frame of this step needs, taken from the Timestep after it (traced)."""
+        raise NotImplementedError(f"{type(self).__name__} cannot render")
+
+    def render_frames(self, states: Any, width: int, height: int) -> list:
+        """PIL images, one per recorded `render_state` (`[T, ...]`, numpy)."""
+        raise NotImplementedError(f"{type(self).__name__} cannot render")
+
     def transition(self, env_state: Any, action: jax.Array) -> tuple[Any, jax.Array, ...]:
         """One step: (env_state, obs, reward, cost, terminated)."""
         raise NotImplementedError

@@ -9,7 +9,7 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
-from rcpo_jax.envs.base import Env
+from rcpo_jax.envs.base import Env, Timestep
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,3 +65,29 @@ class CartPole(Env):
             | (theta > theta_threshold)
         )
         return state, state, jnp.float32(1.0), x, terminated
+
+    @property
+    def frame_seconds(self) -> float:
+        return self.tau
+
+    def render_state(self, timestep: Timestep) -> jax.Array:
+        return timestep.final_obs  # the state itself, before any auto-reset
+
+    def render_frames(self, states, width: int, height: int) -> list:
+        from PIL import Image, ImageDraw
+
+        frames = []
+        scale = width / (2 * self.x_threshold) * 0.9
+        pole = 2 * self.length * scale
+        for x, _, theta, _ in states:
+            img = Image.new("RGB", (width, height), "white")
+            draw = ImageDraw.Draw(img)
+            cx, cy = width / 2 + x * scale, height * 0.7
+            limit = width / 2 - 2.0 * scale  # the seed's limit x = -2: safe zone to its left
+            draw.rectangle([0, 0, limit, height], fill=(225, 245, 225))
+            draw.line([0, cy, width, cy], fill="black")
+            draw.rectangle([cx - 25, cy - 12, cx + 25, cy + 12], fill=(60, 60, 60))
+            tip = (cx + pole * math.sin(theta), cy - pole * math.cos(theta))
+            draw.line([cx, cy, *tip], fill=(200, 130, 60), width=6)
+            frames.append(img)
+        return frames

@@ -7,10 +7,13 @@ solver's iteration counts are lowered for speed (see `solver_iterations`).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import importlib.util
+import io
 import os
+import warnings
 from typing import ClassVar
 
 import jax
@@ -31,13 +34,48 @@ def model_path() -> str:
     return os.path.join(root, "envs", "mujoco", "assets", "half_cheetah.xml")
 
 
+def _mujoco():
+    """(mujoco, mjx), or a one-line error naming the extra to install."""
+    try:
+        import mujoco
+    except ModuleNotFoundError:
+        raise ModuleNotFoundError(
+            "env: halfcheetah needs MuJoCo and MJX: pip install 'rcpo_jax[mujoco]'"
+        ) from None
+    with contextlib.redirect_stdout(io.StringIO()):
+        # MJX prints "Failed to import warp" when the optional Warp backend is absent;
+        # this library never uses Warp.
+        from mujoco import mjx
+    return mujoco, mjx
+
+
+def compile_model():
+    """Gymnasium's HalfCheetah as an MjModel, MuJoCo's warnings routed to Python's.
+
+    MuJoCo C writes its warnings to stderr and to MUJOCO_LOG.TXT in the working directory;
+    here they become Python warnings instead, and the one about Gymnasium's own file
+    (its deprecated `settotalmass` attribute, which still compiles the model it means) is
+    dropped: it is not the user's to act on.
+    """
+    mujoco, _ = _mujoco()
+    messages: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(messages.append)
+    try:
+        mj_model = mujoco.MjModel.from_xml_path(model_path())
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    for message in messages:
+        if "settotalmass" not in message:
+            warnings.warn(f"MuJoCo: {message}", stacklevel=2)
+    return mj_model
+
+
 @functools.lru_cache(maxsize=8)
 def load_model(solver_iterations: int, solver_ls_iterations: int):
     """(MjModel, mjx.Model) with the given solver iteration counts, put on the device once."""
-    import mujoco
-    from mujoco import mjx
-
-    mj_model = mujoco.MjModel.from_xml_path(model_path())
+    _, mjx = _mujoco()
+    mj_model = compile_model()
     mj_model.opt.iterations = solver_iterations
     mj_model.opt.ls_iterations = solver_ls_iterations
     with jax.ensure_compile_time_eval():  # concrete arrays even when first called in a trace
@@ -79,8 +117,45 @@ class HalfCheetah(Env):
         mj_model = load_model(self.solver_iterations, self.solver_ls_iterations)[0]
         return float(mj_model.opt.timestep) * self.frame_skip
 
+    @property
+    def frame_seconds(self) -> float:
+        return self.dt
+
+    def render_state(self, timestep) -> jax.Array:
+        return timestep.env_state.qpos
+
+    def render_frames(self, states, width: int, height: int) -> list:
+        """Frames from MuJoCo C's offscreen renderer (needs MUJOCO_GL=egl or osmesa)."""
+        from PIL import Image
+
+        mujoco, _ = _mujoco()
+        model = compile_model()
+        data = mujoco.MjData(model)
+        camera = mujoco.MjvCamera()
+        camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        camera.trackbodyid = 1
+        camera.distance = 4.0
+        camera.elevation = -15.0
+        try:
+            renderer = mujoco.Renderer(model, height, width)
+        except Exception as err:  # mujoco.FatalError and GL errors from PyOpenGL alike
+            raise RuntimeError(
+                f"render: MuJoCo could not open an OpenGL context ({err}); set MUJOCO_GL=egl "
+                "(GPU) or MUJOCO_GL=osmesa (CPU, Debian's libosmesa6) and try again"
+            ) from None
+        frames = []
+        try:
+            for q in states:
+                data.qpos[:] = q
+                mujoco.mj_forward(model, data)
+                renderer.update_scene(data, camera)
+                frames.append(Image.fromarray(renderer.render()))
+        finally:
+            renderer.close()
+        return frames
+
     def init(self, key: jax.Array):
-        from mujoco import mjx
+        _, mjx = _mujoco()
 
         model = self.model
         pos_key, vel_key = jax.random.split(key)
@@ -95,7 +170,7 @@ class HalfCheetah(Env):
 
     def physics_step(self, data, action: jax.Array):
         """Apply `action` (already clipped) for `frame_skip` MuJoCo steps."""
-        from mujoco import mjx
+        _, mjx = _mujoco()
 
         model = self.model
         data = data.replace(ctrl=action)

@@ -1,0 +1,147 @@
+"""Everything the GPU should measure, in one call: sections in priority order, JSON as each ends.
+
+    python -m benchmarks.gpu_suite --out $OUT [--budget-seconds 540] [--toy]
+
+Sections (each a subprocess with a time limit, so one that hangs or is cut short leaves
+the JSON of those before it; each writes its own JSON into `--out` as it finishes):
+  1. seed_figure: the seed's HalfCheetah figure, `reproduce_halfcheetah --preset
+     halfcheetah-fast` (6 fixed lambdas + RCPO at 2 lrs, 3 seeds: 24 members, 1M steps each)
+     with its PNGs;
+  2. throughput: raw MJX, this library at 1/8/32/128 members, Brax PPO at a matched batch,
+     CartPole against the PureJaxRL-style peer;
+  3. compile_time: the HalfCheetah program's compile time, cold and from the persistent cache;
+  4. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left).
+A section starts only if its estimated minimum fits the budget left; the summary says what
+ran, how long it took and what was skipped. `--toy` shrinks every section to CPU-test size.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import subprocess
+import sys
+import time
+
+from benchmarks.common import table
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
+    """(name, command, seconds it needs at least, share of the budget it may use) by priority."""
+    py = [sys.executable, "-m"]
+    if toy:
+        tiny = ["--set", "total_timesteps=8192", "--set", "num_envs=16"]
+        return [
+            (
+                "seed_figure",
+                py + ["benchmarks.reproduce_halfcheetah", "--preset", "halfcheetah-fast",
+                      "--seeds", "1", "--rcpo-lr", "0.1", "--eval-episodes", "1", "--out", out,
+                      *tiny],
+                30,
+                0.5,
+            ),
+            (
+                "throughput",
+                py + ["benchmarks.throughput", "--sections", "cartpole", "halfcheetah",
+                      "--members", "1", "2", "--envs-per-member", "8", "--updates", "1",
+                      "--repeats", "1", "--cartpole-updates", "2", "--out", out],
+                30,
+                0.3,
+            ),
+            (
+                "compile_time",
+                py + ["benchmarks.compile_cache", "--preset", "cartpole-seed",
+                      "--set", "total_timesteps=4096", "--out", out],
+                20,
+                0.2,
+            ),
+        ]  # fmt: skip
+    return [
+        (
+            "seed_figure",
+            py + ["benchmarks.reproduce_halfcheetah", "--preset", "halfcheetah-fast",
+                  "--out", out],
+            180,
+            0.5,
+        ),
+        ("throughput", py + ["benchmarks.throughput", "--out", out], 120, 0.35),
+        (
+            "compile_time",
+            py + ["benchmarks.compile_cache", "--preset", "halfcheetah-fast", "--out", out],
+            60,
+            0.15,
+        ),
+        (
+            "learning_fast",
+            py + ["benchmarks.learning", "--preset", "halfcheetah-fast", "--seeds", "3",
+                  "--steps", "5000000", "--no-save-policies", "--out", out],
+            180,
+            1.0,
+        ),
+    ]  # fmt: skip
+
+
+def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None = None) -> dict:
+    """Run the sections that fit into `budget` seconds; returns and writes the summary."""
+    os.makedirs(out, exist_ok=True)
+    start = time.perf_counter()
+    rows = []
+    for name, command, minimum, share in sections(out, toy):
+        left = min(budget - (time.perf_counter() - start), share * budget)
+        if only and name not in only:
+            rows.append({"section": name, "status": "not asked for"})
+            continue
+        if left < minimum:
+            rows.append({"section": name, "status": f"skipped: {left:.0f} s left < {minimum} s"})
+            continue
+        before = set(glob.glob(os.path.join(out, "*.json")))
+        t0 = time.perf_counter()
+        log_path = os.path.join(out, "gpu_suite.log")  # one log: the device returns 8 files
+        with open(log_path, "a") as log:
+            header = f"== {name}: {' '.join(command[1:])} (limit {left:.0f} s)"
+            print(header, flush=True)
+            print(header, file=log, flush=True)
+            try:
+                proc = subprocess.run(
+                    command, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, timeout=left
+                )
+                status = "ok" if proc.returncode == 0 else f"failed (exit {proc.returncode})"
+            except subprocess.TimeoutExpired:
+                status = "cut short at the budget"
+        wrote = sorted(set(glob.glob(os.path.join(out, "*.json"))) - before)
+        rows.append(
+            {
+                "section": name,
+                "status": status,
+                "seconds": round(time.perf_counter() - t0, 1),
+                "json": ", ".join(os.path.basename(p) for p in wrote) or "-",
+            }
+        )
+        if status != "ok":
+            with open(log_path) as log:
+                print(log.read()[-3000:], flush=True)
+    summary = {"budget_seconds": budget, "toy": toy, "sections": rows}
+    with open(os.path.join(out, "gpu_suite.json"), "w") as f:
+        json.dump(summary, f, indent=1)
+    print(table(rows, ["section", "status", "seconds", "json"]), flush=True)
+    return summary
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--budget-seconds", type=float, default=540)
+    parser.add_argument("--only", nargs="+", default=None, help="run only these sections")
+    parser.add_argument("--toy", action="store_true", help="tiny sizes (the CPU test)")
+    args = parser.parse_args()
+    summary = run_suite(args.out, args.budget_seconds, args.toy, args.only)
+    failed = [r["section"] for r in summary["sections"] if r["status"].startswith("failed")]
+    sys.exit(1 if failed else 0)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,307 @@
+"""The training program: rollout, penalized GAE, PPO update and multiplier step in one `lax.scan`.
+
+`make_program(config)` gives the two pure functions everything else is built from:
+`init(hp) -> TrainState` and `run(state, hp, num_active) -> (state, Metrics)`, which
+performs up to `chunk_updates` updates (fewer when `num_active` says so, for a last
+partial chunk, without a second compilation). `make_train(config)` composes them into
+one function of the hyperparameters running the whole training, the form to `jit` and
+`vmap`. Only the config's static fields shape the program; the traced ones arrive as
+`HyperParams`. The host side (`rcpo_jax.runner`) runs it in chunks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any, ClassVar
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from rcpo_jax import acting, lagrange, networks, normalize, ppo
+from rcpo_jax.config import Config, HyperParams
+from rcpo_jax.envs.base import Timestep, tree_select
+
+
+@struct.dataclass
+class LastEpisodes:
+    """Means over the most recent rollout in which episodes finished (NaN before the first)."""
+
+    episode_return: jax.Array
+    episode_cost: jax.Array
+    episode_length: jax.Array
+
+
+@struct.dataclass
+class TrainState:
+    """Everything that changes during training; one pytree, so it checkpoints and vmaps whole."""
+
+    learner: ppo.LearnerState
+    timestep: Timestep  # [num_envs]
+    lagrange: lagrange.LagrangeState
+    obs_stats: normalize.RunningStats
+    reward_stats: normalize.RunningStats  # of the discounted return, for reward scaling
+    discounted_return: jax.Array  # [num_envs]
+    last_episodes: LastEpisodes
+    key: jax.Array
+    update: jax.Array
+    finite: jax.Array  # False once a loss or parameter became non-finite
+
+
+@struct.dataclass
+class Metrics:
+    """One update's metrics, each a scalar (a chunk of updates stacks them: `[updates]`)."""
+
+    timesteps: jax.Array
+    episode_return: jax.Array
+    episode_cost: jax.Array
+    episode_length: jax.Array
+    episodes_completed: jax.Array
+    constraint: jax.Array
+    lagrange_multiplier: jax.Array
+    rollout_reward: jax.Array
+    rollout_cost: jax.Array
+    policy_loss: jax.Array
+    value_loss: jax.Array
+    entropy: jax.Array
+    approx_kl: jax.Array
+    clip_fraction: jax.Array
+    grad_norm: jax.Array
+    finite: jax.Array
+
+    DTYPES: ClassVar[dict[str, Any]] = {
+        "timesteps": jnp.int32,
+        "episodes_completed": jnp.int32,
+        "finite": jnp.bool_,
+    }
+
+    @classmethod
+    def zeros(cls) -> Metrics:
+        """The metrics of a skipped update (a partial chunk's tail); dropped by the host."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        return cls(**{n: jnp.zeros((), cls.DTYPES.get(n, jnp.float32)) for n in names})
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+@dataclasses.dataclass(frozen=True)
+class Program:
+    """The pure functions of one static configuration."""
+
+    config: Config
+    init: Callable[[HyperParams], TrainState]
+    run: Callable[[TrainState, HyperParams, jax.Array], tuple[TrainState, Metrics]]
+
+
+def _optimizers(config: Config, hp: HyperParams):
+    steps_per_update = config.update_epochs * config.num_minibatches
+    num_updates = config.num_updates
+
+    def schedule(base_lr):
+        if not config.anneal_lr:
+            return lambda count: base_lr
+        return lambda count: base_lr * (1.0 - (count // steps_per_update) / num_updates)
+
+    return ppo.adam(schedule(hp.actor_lr)), ppo.adam(schedule(hp.critic_lr))
+
+
+def _all_finite(tree: Any) -> jax.Array:
+    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]
+    return jnp.all(jnp.stack(leaves))
+
+
+def make_program(
+    config: Config, chunk_updates: int | None = None, freeze_diverged: bool = False
+) -> Program:
+    """Build `init` and `run` for a config; `run` performs up to `chunk_updates` updates.
+
+    Only the static fields of `config` are read. With `freeze_diverged`, a member whose
+    update produced a non-finite loss or parameter keeps its last finite state (flagged
+    `finite=False`) instead of taking the update.
+    """
+    config = config.static_only()
+    env = acting.make_env(config)
+    actor, critic = acting.make_networks(config, env)
+    chunk_updates = config.num_updates if chunk_updates is None else chunk_updates
+    discrete = env.discrete
+    num_envs, num_steps = config.num_envs, config.num_steps
+
+    def init(hp: HyperParams) -> TrainState:
+        key = jax.random.PRNGKey(hp.seed)
+        key, actor_key, critic_key, env_key = jax.random.split(key, 4)
+        timestep = jax.vmap(env.reset)(jax.random.split(env_key, num_envs))
+        dummy = jnp.zeros((env.observation_size,), jnp.float32)
+        actor_params = actor.init(actor_key, dummy)
+        if not discrete:
+            actor_params["params"]["log_std"] = jnp.full(
+                (env.action_size,), hp.log_std_init, jnp.float32
+            )
+        critic_params = critic.init(critic_key, dummy)
+        actor_tx, critic_tx = _optimizers(config, hp)
+        stats = normalize.RunningStats.zeros(env.observation_size)
+        if config.normalize_observations:
+            stats = normalize.update(stats, timestep.obs)
+        nan = jnp.float32(jnp.nan)
+        return TrainState(
+            learner=ppo.LearnerState(
+                actor_params=actor_params,
+                critic_params=critic_params,
+                actor_opt_state=actor_tx.init(actor_params),
+                critic_opt_state=critic_tx.init(critic_params),
+            ),
+            timestep=timestep,
+            lagrange=lagrange.init(hp),
+            obs_stats=stats,
+            reward_stats=normalize.RunningStats.zeros(1),
+            discounted_return=jnp.zeros((num_envs,), jnp.float32),
+            last_episodes=LastEpisodes(nan, nan, nan),
+            key=key,
+            update=jnp.int32(0),
+            finite=jnp.bool_(True),
+        )
+
+    def training_policy(state: TrainState) -> acting.PolicyFn:
+        """Sample actions; keep their log-probabilities and the critic's values."""
+        learner = state.learner
+
+        def policy(obs, key):
+            obs = acting.observe(config, state.obs_stats, obs)
+            dist = actor.apply(learner.actor_params, obs)
+            action = networks.sample(key, dist, discrete)
+            extras = {
+                "log_prob": networks.log_prob(dist, action, discrete),
+                "value": critic.apply(learner.critic_params, obs),
+            }
+            return action, extras
+
+        return policy
+
+    def update_step(state: TrainState, hp: HyperParams) -> tuple[TrainState, Metrics]:
+        key, rollout_key, update_key = jax.random.split(state.key, 3)
+        timestep, traj = acting.unroll(
+            env, training_policy(state), state.timestep, rollout_key, num_steps
+        )
+        reward_stats, discounted_return = state.reward_stats, state.discounted_return
+        train_reward = traj.reward
+        if config.normalize_rewards:
+            reward_stats, discounted_return, train_reward = normalize.scale_rewards(
+                reward_stats, discounted_return, traj.reward, traj.done, hp.gamma
+            )
+
+        # Penalized GAE: the only place the multiplier touches the policy's learning signal.
+        obs = acting.observe(config, state.obs_stats, traj.obs)
+        final_obs = acting.observe(config, state.obs_stats, traj.final_obs)
+        next_values = critic.apply(state.learner.critic_params, final_obs)
+        penalized = train_reward - lagrange.penalty(state.lagrange, traj.cost)
+        value = traj.extras["value"]
+        advantages, returns = ppo.gae(
+            penalized, value, next_values, traj.terminated, traj.done, hp.gamma, hp.gae_lambda
+        )
+        batch = ppo.Batch(obs, traj.action, traj.extras["log_prob"], value, advantages, returns)
+        actor_tx, critic_tx = _optimizers(config, hp)
+        update = ppo.make_update(
+            actor.apply,
+            critic.apply,
+            actor_tx,
+            critic_tx,
+            discrete,
+            config.update_epochs,
+            config.num_minibatches,
+        )
+        learner, info = update(
+            state.learner, batch, update_key, hp.clip_eps, hp.ent_coef, hp.vf_coef, hp.max_grad_norm
+        )
+
+        samples = lagrange.CostSamples(
+            traj.cost, traj.done, traj.finished.episode_cost, traj.finished.episode_length
+        )
+        multiplier, estimate = lagrange.update(
+            state.lagrange, samples, hp, config.constraint_estimate
+        )
+        last = _last_episodes(traj, state.last_episodes)
+        stats = state.obs_stats
+        if config.normalize_observations:
+            stats = normalize.update(stats, traj.obs)
+
+        finite = state.finite & _all_finite(
+            (learner.actor_params, learner.critic_params, info, multiplier)
+        )
+        new_state = TrainState(
+            learner=learner,
+            timestep=timestep,
+            lagrange=multiplier,
+            obs_stats=stats,
+            reward_stats=reward_stats,
+            discounted_return=discounted_return,
+            last_episodes=last,
+            key=key,
+            update=state.update + 1,
+            finite=finite,
+        )
+        if freeze_diverged:
+            new_state = tree_select(finite, new_state, state.replace(finite=jnp.bool_(False)))
+        metrics = Metrics(
+            timesteps=(state.update + 1) * config.batch_size,
+            episode_return=last.episode_return,
+            episode_cost=last.episode_cost,
+            episode_length=last.episode_length,
+            episodes_completed=estimate.episodes.astype(jnp.int32),
+            constraint=jnp.where(estimate.has_estimate, estimate.constraint, jnp.nan),
+            lagrange_multiplier=lagrange.value(multiplier),
+            rollout_reward=traj.reward.mean(),
+            rollout_cost=traj.cost.mean(),
+            policy_loss=info.policy_loss,
+            value_loss=info.value_loss,
+            entropy=info.entropy,
+            approx_kl=info.approx_kl,
+            clip_fraction=info.clip_fraction,
+            grad_norm=info.grad_norm,
+            finite=finite,
+        )
+        return new_state, metrics
+
+    def run(state: TrainState, hp: HyperParams, num_active: jax.Array):
+        def body(state: TrainState, index: jax.Array):
+            return jax.lax.cond(
+                index < num_active,
+                lambda s: update_step(s, hp),
+                lambda s: (s, Metrics.zeros()),
+                state,
+            )
+
+        return jax.lax.scan(body, state, jnp.arange(chunk_updates))
+
+    return Program(config, init, run)
+
+
+def _last_episodes(traj: acting.Transition, previous: LastEpisodes) -> LastEpisodes:
+    """Means of the episodes that finished in this rollout, or `previous` if none did."""
+    done = traj.done
+    completed = done.sum()
+
+    def finished_mean(x):
+        return jnp.where(done, x, 0).sum().astype(jnp.float32) / jnp.maximum(completed, 1)
+
+    stats = traj.finished
+    per_step, _ = lagrange.episode_average_cost(done, stats.episode_cost, stats.episode_length)
+    fresh = LastEpisodes(
+        finished_mean(stats.episode_return), per_step, finished_mean(stats.episode_length)
+    )
+    return jax.tree.map(lambda new, old: jnp.where(completed > 0, new, old), fresh, previous)
+
+
+def make_train(config: Config) -> Callable[[HyperParams], tuple[TrainState, Metrics]]:
+    """A pure function of the traced hyperparameters that runs the whole training.
+
+    `jax.jit(make_train(config))(config.hyperparams())` is one run;
+    `jax.jit(jax.vmap(make_train(config)))(stacked)` is a sweep, one compilation for any
+    number of members.
+    """
+    program = make_program(config)
+
+    def train_fn(hp: HyperParams):
+        return program.run(program.init(hp), hp, jnp.int32(config.num_updates))
+
+    return train_fn

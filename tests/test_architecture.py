@@ -1,0 +1,142 @@
+"""The layout holds: no import cycles, one unroll, one trace per compilation, a quiet MuJoCo."""
+
+import ast
+import os
+import pathlib
+import subprocess
+import sys
+import types
+
+import pytest
+
+import rcpo_jax
+from rcpo_jax import Config, acting, compiling
+
+PACKAGE = pathlib.Path(rcpo_jax.__file__).parent
+
+
+def module_name(path: pathlib.Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports_of(path: pathlib.Path) -> set[str]:
+    """Every rcpo_jax module `path` imports, at the top or inside a function."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name.startswith("rcpo_jax")}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rcpo_jax"):
+            found.add(node.module)
+            # `from rcpo_jax import acting` imports the module rcpo_jax.acting
+            found |= {
+                f"{node.module}.{a.name}"
+                for a in node.names
+                if (PACKAGE.parent / node.module.replace(".", "/") / f"{a.name}.py").exists()
+            }
+    return found
+
+
+def import_graph() -> dict[str, set[str]]:
+    graph = {module_name(p): imports_of(p) for p in PACKAGE.rglob("*.py")}
+    # Importing a submodule runs its package's __init__ first; the package's own __init__
+    # importing its submodules is the public API, not an edge back.
+    for name, deps in graph.items():
+        graph[name] = {d for d in deps if d in graph and d != name and not name.startswith(d + ".")}
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(node):
+        state[node] = 1
+        stack.append(node)
+        for dep in sorted(graph[node]):
+            if state.get(dep) == 1:
+                return stack[stack.index(dep) :] + [dep]
+            if dep not in state and (cycle := visit(dep)):
+                return cycle
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (cycle := visit(node)):
+            return cycle
+    return None
+
+
+def test_no_module_imports_another_in_a_circle():
+    graph = import_graph()
+    assert "rcpo_jax.program" in graph and "rcpo_jax.runner" in graph
+    assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
+    # The checker finds a cycle when there is one (positive control).
+    assert find_cycle({**graph, "rcpo_jax.config": graph["rcpo_jax.config"] | {"rcpo_jax.runner"}})
+
+
+def test_public_names_are_functions_and_modules_have_their_own_names():
+    import rcpo_jax.program
+    import rcpo_jax.runner
+
+    assert isinstance(rcpo_jax.train, types.FunctionType)
+    assert isinstance(rcpo_jax.sweep, types.FunctionType)
+    assert isinstance(rcpo_jax.program, types.ModuleType)
+    assert not (PACKAGE / "train.py").exists() and not (PACKAGE / "sweep.py").exists()
+
+
+def test_one_loop_over_env_steps():
+    """Only acting.py steps an env: training, evaluation and rendering all go through unroll."""
+    steppers = [
+        str(p.relative_to(PACKAGE))
+        for p in PACKAGE.rglob("*.py")
+        if ".step)" in p.read_text() or "env.step(" in p.read_text()
+    ]
+    assert steppers == ["acting.py"], steppers
+
+
+def test_update_step_is_traced_once_per_compilation(monkeypatch):
+    calls = []
+    original = acting.unroll
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(acting, "unroll", counting)
+    monkeypatch.setattr(compiling, "_COMPILED", {})
+    config = Config(total_timesteps=8 * 16 * 5, num_envs=8, num_steps=16)
+    rcpo_jax.train(config, chunk_updates=2)  # 2 + 2 + 1: a partial chunk, one program
+    assert len(calls) == 1
+    rcpo_jax.train(config.replace(seed=4), chunk_updates=2)  # cached: no trace at all
+    assert len(calls) == 1
+
+
+def test_program_reads_only_static_fields():
+    """Two configs differing only in traced fields build the same program and cache entry."""
+    a = Config(total_timesteps=256, num_envs=8, num_steps=32, actor_lr=1e-3, cost_limit=1.0)
+    b = a.replace(actor_lr=3e-4, cost_limit=None, seed=9)
+    assert a.static_only() == b.static_only()
+    assert rcpo_jax.make_program(a).config == rcpo_jax.make_program(b).config
+
+
+@pytest.mark.timeout(120)
+def test_halfcheetah_writes_no_mujoco_log_and_prints_no_warp_noise(tmp_path):
+    code = (
+        "from rcpo_jax import envs; import jax; env = envs.make('halfcheetah');"
+        "ts = env.reset(jax.random.PRNGKey(0)); env.step(ts, jax.numpy.zeros(6)); print('OK')"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=110,
+        env={**os.environ, "JAX_PLATFORMS": "cpu"},
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "OK" in proc.stdout
+    assert not list(tmp_path.iterdir()), list(tmp_path.iterdir())
+    for noise in ("warp", "settotalmass"):
+        assert noise not in proc.stdout + proc.stderr
