@@ -29,8 +29,9 @@ def plot_seed_figure(json_path: str, kind: str) -> list[str]:
         data = json.load(f)
     curves = {k: np.asarray(v, np.float64) for k, v in data["curves"].items()}
     axes = data["axes"]
-    labels = group_labels(axes, len(axes["seed"]))
-    limit = Config.from_dict(data["config"]).effective_cost_limit
+    config = Config.from_dict(data["config"])
+    labels = group_labels(config, axes, len(axes["seed"]))
+    limit = config.effective_cost_limit
     stem = os.path.splitext(json_path)[0]
     if kind == "halfcheetah":
         cost_name, cost = "average torque (per step)", curves["rollout_cost"]

@@ -23,8 +23,9 @@ def markdown(path: str, tolerance: float = 0.0) -> str:
     with open(path) as f:
         data = json.load(f)
     rows, axes = data["final"], data["axes"]
-    labels = group_labels(axes, len(rows))
-    limit = Config.from_dict(data["config"]).effective_cost_limit
+    config = Config.from_dict(data["config"])
+    labels = group_labels(config, axes, len(rows))
+    limit = config.effective_cost_limit
     lines = [
         "| member | seeds | return (eval) | cost per step (eval) | final lambda "
         f"| C <= {limit:g}? |",

@@ -14,7 +14,7 @@ from rcpo_jax.program import make_program, make_train
 from rcpo_jax.render import render
 from rcpo_jax.result import Result
 from rcpo_jax.rundir import load_run
-from rcpo_jax.runner import DivergenceError, RunOptions, sweep, train
+from rcpo_jax.runner import DivergenceError, RunOptions, grid, sweep, train
 
 __version__ = "0.1.0"
 
@@ -28,6 +28,7 @@ __all__ = [
     "enable_compilation_cache",
     "envs",
     "evaluate",
+    "grid",
     "load",
     "load_run",
     "make_policy",

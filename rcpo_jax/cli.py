@@ -1,4 +1,9 @@
-"""Command line: `python -m rcpo_jax train|sweep ...`, every Config field a flag."""
+"""Command line: `python -m rcpo_jax train|sweep|eval|plot|render`, every Config field a flag.
+
+Errors read `error: <field or file>: <what is wrong>; <what to do>` on stderr, with exit
+code 2 for bad input and 1 for a run that failed (divergence, an unreadable run); no
+traceback unless `--debug`.
+"""
 
 from __future__ import annotations
 
@@ -7,11 +12,13 @@ import dataclasses
 import json
 import os
 import sys
+import warnings
 from typing import Any
 
 import numpy as np
 
 from rcpo_jax import presets
+from rcpo_jax.acting import make_env
 from rcpo_jax.config import Config, field_help, field_type, static_field_names
 
 
@@ -57,46 +64,82 @@ def config_from_args(args: argparse.Namespace) -> Config:
     return base.replace(**changes)
 
 
-def parse_axes(specs: list[str], config: Config) -> dict[str, list[Any]]:
+def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[str, list[Any]]:
     """`["lagrange_init=0,0.1,1", "seed=0,1,2"]` -> {"lagrange_init": [0.0, 0.1, 1.0], ...}."""
     axes: dict[str, list[Any]] = {}
     for spec in specs:
         name, sep, values = spec.partition("=")
         name = name.strip().replace("-", "_")
         if not sep or not values:
-            raise ValueError(f"--sweep: expected NAME=V1,V2,... (got {spec!r})")
+            raise ValueError(f"{flag}: expected NAME=V1,V2,... (got {spec!r})")
         if not hasattr(config, name):
-            raise ValueError(f"{name}: not a Config field (in --sweep {spec!r})")
+            raise ValueError(f"{name}: not a Config field (in {flag} {spec!r})")
+        if name in axes:
+            raise ValueError(f"{name}: given twice (in {flag} {spec!r})")
         cast = field_type(name)
         try:
             axes[name] = [cast(v) for v in values.split(",")]
         except ValueError:
-            msg = f"{name}: --sweep values must be {cast.__name__}s (got {values!r})"
+            msg = f"{name}: {flag} values must be {cast.__name__}s (got {values!r})"
             raise ValueError(msg) from None
     return axes
 
 
+def combine_axes(zipped: dict[str, list], product: dict[str, list]) -> dict[str, list]:
+    """The zipped axes as one axis, crossed with every `--grid` axis (the last fastest)."""
+    from rcpo_jax.runner import grid
+
+    if not product:
+        return zipped
+    if not zipped:
+        return grid(**product)
+    clash = sorted(set(zipped) & set(product))
+    if clash:
+        raise ValueError(f"{clash[0]}: is both a --sweep and a --grid axis; give it once")
+    size = len(next(iter(zipped.values())))
+    rows = grid(row=list(range(size)), **product)
+    out = {k: [v[i] for i in rows["row"]] for k, v in zipped.items()}
+    return {**out, **{k: v for k, v in rows.items() if k != "row"}}
+
+
+def _fmt(value: float, spec: str) -> str:
+    return "-" if not np.isfinite(value) else format(value, spec)
+
+
 def summary(result) -> str:
-    """Final return, cost and multiplier, per member."""
+    """Final return, cost and multiplier per member, and the speed of what was trained."""
     m = result.metrics
     if not result.is_sweep:
         m = {k: v[None] for k, v in m.items()}
-    lines = [f"{'member':<40} {'return':>10} {'cost':>10} {'lambda':>10}"]
-    for i in range(m["episode_return"].shape[0]):
-        label = (
-            "run"
-            if not result.is_sweep
-            else ", ".join(f"{k}={v[i]}" for k, v in result.axes.items())
-        )
+    labels = [
+        ", ".join(f"{k}={v[i]}" for k, v in result.axes.items()) if result.is_sweep else "run"
+        for i in range(result.num_members)
+    ]
+    width = max(40, *(len(label) + 1 for label in labels))
+    lines = [f"{'member':<{width}} {'return':>10} {'cost':>10} {'lambda':>10}"]
+    for i, label in enumerate(labels):
         lines.append(
-            f"{label:<40} {m['episode_return'][i, -1]:>10.2f} {m['episode_cost'][i, -1]:>10.4f} "
-            f"{m['lagrange_multiplier'][i, -1]:>10.4g}"
+            f"{label:<{width}} {_fmt(m['episode_return'][i, -1], '10.2f'):>10} "
+            f"{_fmt(m['episode_cost'][i, -1], '10.4f'):>10} "
+            f"{_fmt(m['lagrange_multiplier'][i, -1], '10.4g'):>10}"
         )
-    steps = result.num_members * result.config.num_updates * result.config.batch_size
-    lines.append(
-        f"compile {result.compile_seconds:.1f} s, run {result.run_seconds:.1f} s "
-        f"({steps / result.run_seconds:,.0f} steps/s)"
-    )
+    config = result.config
+    if not np.isfinite(m["episode_return"][:, -1]).all():
+        env = make_env(config)
+        lines.append(
+            f"(-: no training episode has finished yet: {config.env}'s episodes last up to "
+            f"{env.max_episode_steps} steps and each env ran "
+            f"{config.num_updates * config.num_steps}; train longer, or evaluate the policy)"
+        )
+    trained = result.trained_updates if result.trained_updates is not None else config.num_updates
+    if trained == 0:
+        lines.append("nothing left to train: the run in the run directory is complete")
+    else:
+        steps = result.num_members * trained * config.batch_size
+        lines.append(
+            f"compile {result.compile_seconds:.1f} s, run {result.run_seconds:.1f} s "
+            f"({steps / max(result.run_seconds, 1e-9):,.0f} steps/s over {steps:,} steps trained)"
+        )
     return "\n".join(lines)
 
 
@@ -112,6 +155,19 @@ def _write_json(result, path: str) -> None:
         json.dump(data, f)
 
 
+def check_new_path(flag: str, path: str | None) -> None:
+    """A path the command will create: it must not exist and its folder must be writable."""
+    if not path:
+        return
+    if os.path.exists(path):
+        raise FileExistsError(f"{flag}: {path} exists; give a new path (nothing is overwritten)")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise FileNotFoundError(f"{flag}: the folder {parent} does not exist; create it first")
+    if not os.access(parent, os.W_OK):
+        raise PermissionError(f"{flag}: the folder {parent} is not writable")
+
+
 def _add_run_flags(p: argparse.ArgumentParser, sweep: bool) -> None:
     add_config_flags(p)
     g = p.add_argument_group("running")
@@ -119,7 +175,11 @@ def _add_run_flags(p: argparse.ArgumentParser, sweep: bool) -> None:
     g.add_argument("--bar", action="store_true", help="a tqdm progress bar instead of the table")
     g.add_argument("--chunk-updates", type=int, default=None, help="updates per compiled chunk")
     g.add_argument("--run-dir", default=None, help="directory for logs, checkpoints and policy")
-    g.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
+    g.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --run-dir (a larger --total-timesteps extends a finished run)",
+    )
     g.add_argument("--checkpoint-every", type=int, default=1, help="chunks between checkpoints")
     g.add_argument("--tensorboard", action="store_true", help="also write TensorBoard events")
     g.add_argument(
@@ -137,10 +197,18 @@ def _add_run_flags(p: argparse.ArgumentParser, sweep: bool) -> None:
             "--sweep",
             action="append",
             default=[],
-            required=True,
             metavar="NAME=V1,V2",
-            help="a sweep axis over a traced field, e.g. --sweep lagrange_init=0,0.1,1; "
-            "several axes are zipped (same length)",
+            help="a zipped sweep axis over a traced field, e.g. --sweep lagrange_init=0,0.1,1; "
+            "several --sweep axes are zipped (same length, one member per position)",
+        )
+        g.add_argument(
+            "--grid",
+            action="append",
+            default=[],
+            metavar="NAME=V1,V2",
+            help="a grid axis: members are the product of all --grid axes (and of the zipped "
+            "--sweep axes taken as one), e.g. --grid lagrange_init=0,1,10 --grid seed=0,1,2 "
+            "runs 9 members",
         )
 
 
@@ -150,12 +218,24 @@ def _add_source_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--member", type=int, default=None, help="sweep member to use")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the one error style of this CLI."""
+
+    def error(self, message: str):
+        raise UsageError(f"{message} (see {self.prog} --help)")
+
+
+class UsageError(ValueError):
+    """Bad input on the command line."""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="python -m rcpo_jax",
         description="RCPO-PPO in JAX: train, sweep, eval, plot, render.",
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.epilog = "Add --debug anywhere to see the traceback of an error."
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_run_flags(sub.add_parser("train", help="train one agent"), sweep=False)
     _add_run_flags(sub.add_parser("sweep", help="train a vmapped sweep"), sweep=True)
     p = sub.add_parser("eval", help="evaluate a saved policy on fresh episodes")
@@ -175,31 +255,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _policy_from(args, parser):
+def _policy_from(args):
     from rcpo_jax.policy_io import load
 
     if bool(args.policy) == bool(args.run_dir):
-        parser.error("give exactly one of --policy DIR or --run-dir DIR")
+        raise UsageError("--policy/--run-dir: give exactly one of --policy DIR or --run-dir DIR")
     path = args.policy or os.path.join(args.run_dir, "policy")
-    try:
-        return load(path, member=args.member)
-    except (FileNotFoundError, ValueError) as err:
-        parser.error(str(err))
+    return load(path, member=args.member)
 
 
-def _train(args, parser) -> int:
+def _train(args) -> int:
     from rcpo_jax import runner
 
-    try:
-        config = config_from_args(args)
-        axes = parse_axes(args.sweep, config) if args.command == "sweep" else None
-        if axes is not None:
-            runner.check_axes(config, axes)
-        for flag, path in (("--json", args.json), ("--save", args.save)):
-            if path and os.path.exists(path):
-                raise ValueError(f"{flag}: {path} exists; give a new path (nothing is overwritten)")
-    except ValueError as err:
-        parser.error(str(err))
+    config = config_from_args(args)
+    axes = None
+    if args.command == "sweep":
+        if not args.sweep and not args.grid:
+            raise UsageError("--sweep/--grid: give at least one axis, e.g. --sweep seed=0,1,2")
+        zipped = parse_axes(args.sweep, config)
+        axes = combine_axes(zipped, parse_axes(args.grid, config, "--grid"))
+        runner.check_axes(config, axes)
+    check_new_path("--json", args.json)
+    check_new_path("--save", args.save)
     options = dict(
         chunk_updates=args.chunk_updates,
         progress=False if args.quiet else ("bar" if args.bar else "table"),
@@ -211,30 +288,26 @@ def _train(args, parser) -> int:
         eval_every=args.eval_every,
         eval_episodes=args.eval_episodes,
     )
-    try:
-        if axes is None:
-            result = runner.train(config, **options)
-        else:
-            result = runner.sweep(config, **options, **axes)
-    except (ValueError, FileExistsError) as err:
-        parser.error(str(err))
+    if axes is None:
+        result = runner.train(config, **options)
+    else:
+        result = runner.sweep(config, **options, **axes)
     print(summary(result))
     if args.json:
         _write_json(result, args.json)
+        print(f"wrote metrics to {args.json}")
     if args.save:
         print(f"saved policy to {result.save(args.save)}")
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def _dispatch(args) -> int:
     if args.command in ("train", "sweep"):
-        return _train(args, parser)
+        return _train(args)
     if args.command == "eval":
         from rcpo_jax.evaluate import evaluate
 
-        policy = _policy_from(args, parser)
+        policy = _policy_from(args)
         stats = evaluate(
             policy.params, policy.config, args.episodes, not args.stochastic, args.seed
         )
@@ -243,17 +316,45 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "plot":
         from rcpo_jax.rundir import load_run
 
-        if os.path.exists(args.out):
-            parser.error(f"--out: {args.out} exists; give a new path (nothing is overwritten)")
+        check_new_path("--out", args.out)
         print(f"wrote {load_run(args.run_dir).plot(args.out)}")
         return 0
     from rcpo_jax.render import render
 
-    policy = _policy_from(args, parser)
-    if os.path.exists(args.out):
-        parser.error(f"--out: {args.out} exists; give a new path (nothing is overwritten)")
+    check_new_path("--out", args.out)
+    policy = _policy_from(args)
     print(json.dumps(render(policy, args.out, steps=args.steps, every=args.every, seed=args.seed)))
     return 0
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; on an error print one line and exit (2: bad input, 1: failed run)."""
+    from rcpo_jax.rundir import CheckpointError
+    from rcpo_jax.runner import DivergenceError
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
+    try:
+        args = build_parser().parse_args(argv)
+        with warnings.catch_warnings():
+            if not debug:
+                warnings.showwarning = _show_warning
+            return _dispatch(args)
+    except (DivergenceError, CheckpointError, RuntimeError) as err:
+        if debug:
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(1) from None
+    except (ValueError, OSError, ModuleNotFoundError) as err:
+        if debug:
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 if __name__ == "__main__":

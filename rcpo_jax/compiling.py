@@ -55,6 +55,15 @@ def member_sharding(devices: Sequence[jax.Device]) -> NamedSharding | None:
 _COMPILED: dict[tuple, tuple[Any, Any, float]] = {}
 
 
+def state_shapes(config: Config, num_members: int, devices: Sequence[jax.Device]) -> Any:
+    """Shapes, dtypes and shardings of an M-member TrainState, without compiling anything."""
+    static = config.static_only()
+    program = make_program(static)
+    shapes = jax.eval_shape(jax.vmap(program.init), stack_hyperparams([static] * num_members))
+    sharding = member_sharding(devices)  # None: the default device
+    return jax.tree.map(lambda s: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=sharding), shapes)
+
+
 def compiled(
     config: Config,
     chunk_updates: int,

@@ -97,7 +97,8 @@ class Config:
 
     @property
     def num_updates(self) -> int:
-        return self.total_timesteps // self.batch_size
+        """Updates of a run: total_timesteps rounded up to whole rollouts of batch_size."""
+        return -(-self.total_timesteps // self.batch_size)
 
     def static_only(self) -> Config:
         """This config with every traced field at its default: a key for compiled programs."""

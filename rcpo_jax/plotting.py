@@ -9,24 +9,27 @@ from typing import Any
 import numpy as np
 
 
-def group_labels(axes: dict[str, list] | None, num_members: int) -> list[str]:
-    """A label per member from its sweep values, seeds left out so that seeds group together."""
-    if not axes:
-        return ["run"] * num_members
+def group_labels(config: Any, axes: dict[str, list] | None, num_members: int) -> list[str]:
+    """A label per member saying what it is: a fixed lambda, or RCPO with its lr and start.
+
+    Seeds are left out so that a member's seeds share one label (one line and band);
+    other swept fields are named. `config` is the sweep's base Config.
+    """
     labels = []
     for i in range(num_members):
-        if axes.get("lagrange_lr") is not None and axes["lagrange_lr"][i] > 0:
-            parts = [f"RCPO (lr_lambda={axes['lagrange_lr'][i]:g})"]
-        elif "lagrange_init" in axes:
-            parts = [f"lambda={axes['lagrange_init'][i]:g}"]
+        member = config.member(axes, i)
+        if member.lagrange_lr > 0:
+            parts = [
+                f"RCPO (lr_lambda={member.lagrange_lr:g}, from lambda={member.lagrange_init:g})"
+            ]
         else:
-            parts = []
+            parts = [f"fixed lambda={member.lagrange_init:g}"]
         parts += [
             f"{k}={v[i]:g}" if isinstance(v[i], float) else f"{k}={v[i]}"
-            for k, v in axes.items()
+            for k, v in (axes or {}).items()
             if k not in ("seed", "lagrange_init", "lagrange_lr")
         ]
-        labels.append(", ".join(parts) or "run")
+        labels.append(", ".join(parts))
     return labels
 
 
@@ -109,7 +112,7 @@ def plot_panels(
 def plot(result: Any, path: str, *, overwrite: bool = False) -> str:
     """Return, cost (cost limit dashed) and lambda of a train or sweep Result, as a PNG."""
     m = result.metrics
-    labels = group_labels(result.axes, result.num_members)
+    labels = group_labels(result.config, result.axes, result.num_members)
     cost_name = "per-step cost (episodes)"
     panels = [
         ("episode return", m["episode_return"]),

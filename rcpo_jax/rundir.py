@@ -1,12 +1,21 @@
-"""A run directory: config, metrics log (JSON lines, optional TensorBoard) and orbax checkpoints.
+"""A run directory: config, metrics log (JSON lines, optional TensorBoard) and checkpoints.
 
 Layout:
-    run_dir/config.json          the Config and sweep axes the run was started with
-    run_dir/metrics.jsonl        one line per update: every metric, a list over members
-    run_dir/tensorboard/         event files, when asked for
-    run_dir/checkpoints/update_N/          orbax checkpoint of the whole TrainState
-    run_dir/checkpoints/update_N.metrics.npz  the metrics of updates 1..N
-Nothing here is ever overwritten silently: an existing run directory is resumed or refused.
+    run_dir/config.json                  the Config and sweep axes of the run
+    run_dir/metrics.jsonl                one line per update: every metric, a list over members
+    run_dir/eval.jsonl                   periodic evaluations, when asked for
+    run_dir/tensorboard/                 event files, when asked for
+    run_dir/checkpoints/update_N/        state.npz (every leaf of the TrainState, MJX's
+                                         zero-size ones too), metrics.npz (updates 1..N) and
+                                         manifest.json (leaf shapes and dtypes)
+    run_dir/policy/                      the final policy (rcpo_jax.load)
+
+A checkpoint is written into `update_N.tmp/` and renamed to `update_N/` only once complete,
+so a run killed mid-write never leaves a half-written newest checkpoint; the newest two are
+kept. A checkpoint that cannot be read (truncated, garbled) is reported in one line and the
+run resumes from the one before it. The log is written before each checkpoint, so it is
+never behind the newest one. Nothing is ever overwritten silently: an existing run
+directory is resumed or refused.
 """
 
 from __future__ import annotations
@@ -14,6 +23,9 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import warnings
+import zipfile
+import zlib
 from typing import Any
 
 import jax
@@ -25,10 +37,19 @@ from rcpo_jax.result import Result
 CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.jsonl"
 KEEP_CHECKPOINTS = 2
+FORMAT = "rcpo_jax-checkpoint-1"
 
 
 class ConfigMismatchError(ValueError):
     """A run directory holds a run of another config."""
+
+
+class CheckpointError(RuntimeError):
+    """No checkpoint of a run directory could be read."""
+
+
+class CheckpointWarning(UserWarning):
+    """A checkpoint could not be read; an older one was used."""
 
 
 def _describe(config: Config, axes: dict | None) -> dict[str, Any]:
@@ -47,6 +68,35 @@ def config_differences(saved: dict[str, Any], current: dict[str, Any]) -> list[s
     return lines
 
 
+def _extension(saved: dict[str, Any], current: dict[str, Any]) -> str | None:
+    """Why `current` may continue `saved` with a larger total_timesteps, or None if it may."""
+    old, new = saved["config"], current["config"]
+    if new["total_timesteps"] < old["total_timesteps"]:
+        return "total_timesteps can grow on resume, not shrink"
+    if old.get("anneal_lr"):
+        return (
+            "total_timesteps cannot change on resume with anneal_lr=True: the learning-rate "
+            "schedule of the updates already run depends on it"
+        )
+    return None
+
+
+def _write_json(path: str, data: Any) -> None:
+    """Write JSON atomically (a temporary file renamed into place)."""
+    with open(path + ".tmp", "w") as f:
+        json.dump(data, f, indent=1)
+    os.replace(path + ".tmp", path)
+
+
+def to_host(tree: Any) -> Any:
+    """Fetch a (possibly multi-host sharded) pytree to numpy on every process."""
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return multihost_utils.process_allgather(tree, tiled=True)
+    return jax.tree.map(np.asarray, tree)
+
+
 class RunDir:
     """Owns one run directory; see the module docstring for the layout."""
 
@@ -61,31 +111,31 @@ class RunDir:
     ):
         self.path = os.path.abspath(path)
         self.description = _describe(config, axes)
+        self.extended_from: int | None = None
         config_path = os.path.join(self.path, CONFIG_FILE)
-        occupied = os.path.isdir(self.path) and bool(os.listdir(self.path))
         if os.path.exists(self.path) and not os.path.isdir(self.path):
             raise FileExistsError(f"run_dir: {self.path} exists and is not a directory")
+        parent = os.path.dirname(self.path)
+        if not os.path.isdir(parent):
+            raise FileNotFoundError(f"run_dir: the parent folder {parent} does not exist")
+        occupied = os.path.isdir(self.path) and bool(os.listdir(self.path))
+        is_run = os.path.exists(config_path)
+        if occupied and not is_run:
+            raise FileExistsError(
+                f"run_dir: {self.path} is not empty and holds no {CONFIG_FILE}: it is not a "
+                "run directory, so nothing there is touched; choose a new or empty directory"
+            )
         if occupied and not resume:
             raise FileExistsError(
                 f"run_dir: {self.path} already holds a run; pass resume=True (--resume) to "
                 "continue it, or choose a new directory (nothing is overwritten)"
             )
         if occupied:
-            if not os.path.exists(config_path):
-                raise FileExistsError(
-                    f"run_dir: {self.path} is not empty and holds no {CONFIG_FILE}; "
-                    "it is not a run directory, so nothing there is touched"
-                )
-            with open(config_path) as f:
-                saved = json.load(f)
-            diffs = config_differences(saved, self.description)
-            if diffs:
-                raise ConfigMismatchError(
-                    f"run_dir: {self.path} holds a run of another config; fields that differ: "
-                    + "; ".join(diffs)
-                )
+            self._check_saved(config_path)
         else:
             os.makedirs(self.path, exist_ok=True)
+            if not os.access(self.path, os.W_OK):
+                raise PermissionError(f"run_dir: {self.path} is not writable")
             with open(config_path, "x") as f:
                 json.dump(self.description, f, indent=1)
         self.checkpoint_dir = os.path.join(self.path, "checkpoints")
@@ -95,6 +145,30 @@ class RunDir:
 
             self.writer = SummaryWriter(os.path.join(self.path, "tensorboard"))
 
+    def _check_saved(self, config_path: str) -> None:
+        try:
+            with open(config_path) as f:
+                saved = json.load(f)
+            saved["config"]
+        except (json.JSONDecodeError, KeyError, TypeError) as err:
+            raise CheckpointError(
+                f"run_dir: {config_path} cannot be read ({err}); the run's config is lost, "
+                "so it cannot be resumed: start a new run directory"
+            ) from None
+        diffs = config_differences(saved, self.description)
+        if diffs and all(d.startswith("total_timesteps:") for d in diffs):
+            why = _extension(saved, self.description)
+            if why:
+                raise ConfigMismatchError(f"run_dir: {self.path}: {why}")
+            self.extended_from = saved["config"]["total_timesteps"]
+            _write_json(config_path, {**self.description, "extended_from": self.extended_from})
+        elif diffs:
+            raise ConfigMismatchError(
+                f"run_dir: {self.path} holds a run of another config; fields that differ: "
+                + "; ".join(diffs)
+                + " (only total_timesteps may change on resume, to extend a finished run)"
+            )
+
     # Checkpoints -------------------------------------------------------------------------
 
     def checkpoints(self) -> list[int]:
@@ -103,46 +177,92 @@ class RunDir:
             return []
         found = []
         for name in os.listdir(self.checkpoint_dir):
-            if name.startswith("update_") and not name.endswith(".npz"):
-                update = int(name.split("_")[1])
-                if os.path.exists(self._metrics_path(update)):
-                    found.append(update)
+            stem, _, number = name.partition("_")
+            if stem == "update" and number.isdigit():
+                found.append(int(number))
         return sorted(found)
 
     def _state_path(self, update: int) -> str:
         return os.path.join(self.checkpoint_dir, f"update_{update:08d}")
 
-    def _metrics_path(self, update: int) -> str:
-        return self._state_path(update) + ".metrics.npz"
-
     def save(self, update: int, state: Any, metrics: dict[str, np.ndarray]) -> None:
         """Checkpoint the whole training state and the metrics so far; keep the newest two."""
-        import orbax.checkpoint as ocp
-
-        os.makedirs(self.checkpoint_dir, exist_ok=True)
-        checkpointer = ocp.StandardCheckpointer()
-        checkpointer.save(self._state_path(update), state)
-        checkpointer.wait_until_finished()
-        # The metrics file is written last: a checkpoint counts only once it exists.
-        tmp = self._metrics_path(update) + ".tmp.npz"
-        np.savez(tmp, **metrics)
-        os.replace(tmp, self._metrics_path(update))
+        leaves = jax.tree.leaves(to_host(state))
+        if jax.process_index() != 0:
+            return
+        final = self._state_path(update)
+        tmp = final + ".tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        os.makedirs(tmp)
+        np.savez(os.path.join(tmp, "state.npz"), *leaves)
+        np.savez(os.path.join(tmp, "metrics.npz"), **metrics)
+        manifest = {
+            "format": FORMAT,
+            "update": update,
+            "leaves": [[list(x.shape), str(x.dtype)] for x in leaves],
+        }
+        _write_json(os.path.join(tmp, "manifest.json"), manifest)
+        if os.path.exists(final):  # a resumed run re-saving the update it resumed from
+            shutil.rmtree(final)
+        os.replace(tmp, final)
         for old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
             shutil.rmtree(self._state_path(old), ignore_errors=True)
-            os.remove(self._metrics_path(old))
+
+    def _read(self, update: int, abstract_state: Any) -> tuple[Any, dict[str, np.ndarray]]:
+        path = self._state_path(update)
+        with open(os.path.join(path, "manifest.json")) as f:
+            manifest = json.load(f)
+        if manifest.get("format") != FORMAT or manifest.get("update") != update:
+            raise ValueError(f"manifest says {manifest.get('format')!r}, update "
+                             f"{manifest.get('update')!r}")  # fmt: skip
+        targets, treedef = jax.tree.flatten(abstract_state)
+        expected = [[list(t.shape), str(np.dtype(t.dtype))] for t in targets]
+        if manifest["leaves"] != expected:
+            raise ValueError("its arrays do not match this run's state (shapes or dtypes)")
+        with np.load(os.path.join(path, "state.npz")) as data:
+            arrays = [data[f"arr_{i}"] for i in range(len(targets))]
+        with np.load(os.path.join(path, "metrics.npz")) as data:
+            metrics = {k: data[k] for k in data.files}
+        leaves = [jax.device_put(a, t.sharding) for a, t in zip(arrays, targets, strict=True)]
+        return jax.tree.unflatten(treedef, leaves), metrics
 
     def restore(self, abstract_state: Any) -> tuple[int, Any, dict[str, np.ndarray]] | None:
-        """(update, state, metrics) of the newest checkpoint, or None when there is none."""
-        import orbax.checkpoint as ocp
+        """(update, state, metrics) of the newest readable checkpoint, or None when there is none.
 
+        An unreadable checkpoint is reported (a CheckpointWarning naming it) and the one
+        before it is tried; CheckpointError when checkpoints exist but none can be read.
+        """
         updates = self.checkpoints()
-        if not updates:
-            return None
-        update = updates[-1]
-        state = ocp.StandardCheckpointer().restore(self._state_path(update), abstract_state)
-        with np.load(self._metrics_path(update)) as data:
-            metrics = {k: data[k] for k in data.files}
-        return update, state, metrics
+        failures = []
+        for update in reversed(updates):
+            try:
+                state, metrics = self._read(update, abstract_state)
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+                reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+                failures.append(f"{self._state_path(update)}: {reason}")
+                older = [u for u in updates if u < update]
+                then = f"resuming from update {older[-1]}" if older else "no older checkpoint"
+                warnings.warn(
+                    f"checkpoint {self._state_path(update)} cannot be read ({reason}); {then}",
+                    CheckpointWarning,
+                    stacklevel=3,
+                )
+                continue
+            if failures:
+                self._discard_after(update)
+            return update, state, metrics
+        if failures:
+            raise CheckpointError(
+                f"run_dir: no checkpoint of {self.path} can be read ({'; '.join(failures)}); "
+                "start a new run directory"
+            )
+        return None
+
+    def _discard_after(self, update: int) -> None:
+        """Move unreadable checkpoints newer than `update` aside (kept, never deleted)."""
+        for newer in (u for u in self.checkpoints() if u > update):
+            path = self._state_path(newer)
+            os.replace(path, path + ".unreadable")
 
     # Logs --------------------------------------------------------------------------------
 
@@ -180,30 +300,32 @@ class RunDir:
 
 def read_log(path: str) -> dict[str, np.ndarray]:
     """Metrics of a run directory's log as `[members, updates]` arrays."""
-    with open(os.path.join(path, METRICS_FILE)) as f:
+    log_path = os.path.join(path, METRICS_FILE)
+    if not os.path.exists(log_path):
+        raise FileNotFoundError(f"run_dir: {path} holds no {METRICS_FILE} (not a run directory?)")
+    with open(log_path) as f:
         rows = [json.loads(line) for line in f if line.strip()]
+    if not rows:
+        raise ValueError(f"run_dir: {log_path} is empty (the run logged no update yet)")
     return {k: np.asarray([r[k] for r in rows]).T for k in rows[0]}
 
 
 def load_run(path: str) -> Result:
     """A Result from a run directory's log and config (no parameters: see run_dir/policy)."""
-    with open(os.path.join(path, CONFIG_FILE)) as f:
+    config_path = os.path.join(path, CONFIG_FILE)
+    if not os.path.exists(config_path):
+        raise FileNotFoundError(f"run_dir: {path} holds no {CONFIG_FILE} (not a run directory)")
+    with open(config_path) as f:
         saved = json.load(f)
     config, axes = Config.from_dict(saved["config"]), saved["axes"]
     metrics = read_log(path)
-    params: dict = {}
     if not axes:
         metrics = {k: v[0] for k, v in metrics.items()}
     return Result(
         config=config,
         metrics=metrics,
-        params=params,
+        params={},
         axes=axes,
         compile_seconds=float("nan"),
         run_seconds=float("nan"),
     )
-
-
-def abstract(tree: Any) -> Any:
-    """Shapes, dtypes and shardings of a pytree, as orbax's restore target."""
-    return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding), tree)

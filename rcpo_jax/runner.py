@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import json
 import os
 import time
@@ -21,9 +22,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from rcpo_jax import progress as progress_lib
-from rcpo_jax.compiling import compiled, enable_compilation_cache, member_sharding
+from rcpo_jax.acting import make_env
+from rcpo_jax.compiling import compiled, enable_compilation_cache, member_sharding, state_shapes
 from rcpo_jax.config import Config, field_names, stack_hyperparams, static_field_names
 from rcpo_jax.result import Result, params_of
+from rcpo_jax.rundir import RunDir, to_host
 
 OnChunk = Callable[[int, dict[str, np.ndarray]], None]
 
@@ -104,15 +107,6 @@ def check_axes(config: Config, axes: dict[str, Sequence[Any]]) -> list[Config]:
     return [config.member(axes, i) for i in range(size)]
 
 
-def _to_host(tree: Any) -> Any:
-    """Fetch a (possibly multi-host sharded) pytree to numpy on every process."""
-    if jax.process_count() > 1:
-        from jax.experimental import multihost_utils
-
-        return multihost_utils.process_allgather(tree, tiled=True)
-    return jax.tree.map(np.asarray, tree)
-
-
 def _divergence_message(metrics, axes, member: int, index: int) -> str:
     """`index` is the 0-based update (within the run) at which `member` became non-finite."""
     label = ", ".join(f"{k}={v[member]}" for k, v in (axes or {}).items()) or "the run"
@@ -127,6 +121,19 @@ def _divergence_message(metrics, axes, member: int, index: int) -> str:
 def _concat(pieces: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     """Chunks' `[members, updates]` metrics joined along the update axis."""
     return {k: np.concatenate([p[k] for p in pieces], axis=1) for k in pieces[0]}
+
+
+def grid(**axes: Sequence[Any]) -> dict[str, list]:
+    """The product of axes, as zipped axes for `sweep`: one member per combination.
+
+    `sweep(config, **grid(lagrange_init=[0, 1, 10], seed=[0, 1, 2]))` runs 9 members (the
+    last axis varies fastest); `sweep(config, lagrange_init=[...], seed=[...])` zips instead.
+    """
+    for name, values in axes.items():
+        if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:
+            raise ValueError(f"{name}: a grid axis must be a non-empty list (got {values!r})")
+    rows = list(itertools.product(*axes.values()))
+    return {name: [row[i] for row in rows] for i, name in enumerate(axes)}
 
 
 def _evaluate(config, state, members, num_episodes, done) -> dict[str, Any]:
@@ -155,10 +162,9 @@ def run_members(
     options: RunOptions,
 ) -> Members:
     """Run stacked members chunk by chunk (the loop behind `train` and `sweep`)."""
-    from rcpo_jax.rundir import RunDir, abstract
-
     num_updates = config.num_updates
     options.validate(num_updates)
+    make_env(config)  # a missing extra (MuJoCo for HalfCheetah) fails here, before compiling
     chunk = options.chunk_updates or default_chunk_updates(num_updates)
     directory = (
         RunDir(
@@ -174,23 +180,24 @@ def run_members(
     # the copies are dropped from everything returned.
     padded = -(-members // len(devices)) * len(devices)
     configs = list(configs) + [configs[-1]] * (padded - members)
-    init, run, compile_seconds = compiled(
-        config, chunk, padded, options.on_divergence == "freeze", tuple(devices)
-    )
     hp = stack_hyperparams(configs)
     sharding = member_sharding(devices)
     if sharding is not None:
         hp = jax.device_put(hp, sharding)
-    state = init(hp)
     pieces: list[dict[str, np.ndarray]] = []
-    done = 0
-    restored = directory.restore(abstract(state)) if directory and options.resume else None
-    if restored:
-        done, state, metrics = restored
-        pieces.append(metrics)
+    done, state, compile_seconds = 0, None, 0.0
+    if directory and options.resume:
+        restored = directory.restore(state_shapes(config, padded, devices))
+        if restored:
+            done, state, metrics = restored
+            pieces.append(metrics)
+    if directory:
         directory.truncate_log(done)
-    elif directory:
-        directory.truncate_log(0)
+    if done < num_updates:  # a finished run that is resumed compiles nothing
+        init, run, compile_seconds = compiled(
+            config, chunk, padded, options.on_divergence == "freeze", tuple(devices)
+        )
+        state = init(hp) if state is None else state
     start_update = done
     style = "table" if options.progress is True else options.progress
     meter = (
@@ -206,7 +213,7 @@ def run_members(
         while done < num_updates:
             active = min(chunk, num_updates - done)
             state, metrics = run(state, hp, jnp.int32(active))
-            metrics = {k: v[:members, :active] for k, v in _to_host(metrics.to_dict()).items()}
+            metrics = {k: v[:members, :active] for k, v in to_host(metrics.to_dict()).items()}
             bad = np.argwhere(~metrics["finite"])
             if len(bad):
                 member, update = min(map(tuple, bad), key=lambda mu: (mu[1], mu[0]))

@@ -26,7 +26,9 @@ def imports_of(path: pathlib.Path) -> set[str]:
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             found |= {a.name for a in node.names if a.name.startswith("rcpo_jax")}
-        elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rcpo_jax"):
+        elif (
+            isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rcpo_jax")
+        ):
             found.add(node.module)
             # `from rcpo_jax import acting` imports the module rcpo_jax.acting
             found |= {

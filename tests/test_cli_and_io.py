@@ -12,8 +12,8 @@ import pytest
 
 import rcpo_jax
 from rcpo_jax import Config
-from rcpo_jax.config import static_field_names, traced_field_names
 from rcpo_jax.cli import main
+from rcpo_jax.config import static_field_names, traced_field_names
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = Config(total_timesteps=8 * 32 * 6, num_envs=8, num_steps=32)
@@ -110,8 +110,15 @@ def test_plot_groups_seeds_and_refuses_to_overwrite(tmp_path):
     assert rcpo_jax.plot(swept, path) == path and os.path.getsize(path) > 10_000
     with pytest.raises(FileExistsError):
         rcpo_jax.plot(swept, path)
-    labels = rcpo_jax.plotting.group_labels(swept.axes, 4)
-    assert labels == ["lambda=0", "lambda=0", "lambda=1", "lambda=1"]
+    labels = rcpo_jax.plotting.group_labels(swept.config, swept.axes, 4)
+    assert labels == ["fixed lambda=0", "fixed lambda=0", "fixed lambda=1", "fixed lambda=1"]
+    # A sweep over the start of a learned multiplier is labelled as RCPO, not as fixed lambdas.
+    learned = TINY.replace(lagrange_lr=0.05)
+    labels = rcpo_jax.plotting.group_labels(learned, {"lagrange_init": [0.0, 10.0]}, 2)
+    assert labels == [
+        "RCPO (lr_lambda=0.05, from lambda=0)",
+        "RCPO (lr_lambda=0.05, from lambda=10)",
+    ]
 
 
 @pytest.mark.timeout(600)

@@ -1,0 +1,365 @@
+"""Run directories that never lose work (kill mid-write, corruption, HalfCheetah); clean errors."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import jax
+import numpy as np
+import pytest
+
+import rcpo_jax
+from rcpo_jax import Config
+from rcpo_jax.cli import main
+from rcpo_jax.rundir import CheckpointError, CheckpointWarning, ConfigMismatchError, read_log
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ENV = {**os.environ, "JAX_PLATFORMS": "cpu"}
+SMALL = Config(total_timesteps=8 * 32 * 10, num_envs=8, num_steps=32, lagrange_lr=0.01)
+AXES = dict(seed=[0, 1], lagrange_init=[0.0, 1.0])
+TINY_FLAGS = ["--total-timesteps", str(8 * 32 * 4), "--num-envs", "8", "--num-steps", "32"]
+
+
+def assert_trees_equal(a, b):
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def assert_same_run(a, b):
+    assert_trees_equal(a.state, b.state)
+    for name in a.metrics:
+        np.testing.assert_array_equal(a.metrics[name], b.metrics[name])
+
+
+# A run killed (SIGKILL) in the middle of writing its third checkpoint: the state and metrics
+# files of update 6 are on disk, its manifest and the rename that completes it are not.
+KILL_MID_WRITE = textwrap.dedent(
+    """
+    import os, signal, sys
+    import rcpo_jax
+    from rcpo_jax import Config, rundir
+
+    original = rundir._write_json
+
+    def dying(path, data):
+        if path.endswith("manifest.json") and data.get("update") == 6:
+            os.kill(os.getpid(), signal.SIGKILL)
+        original(path, data)
+
+    rundir._write_json = dying
+    config = Config(total_timesteps=8 * 32 * 10, num_envs=8, num_steps=32, lagrange_lr=0.01)
+    rcpo_jax.sweep(config, chunk_updates=2, run_dir=sys.argv[1], seed=[0, 1],
+                   lagrange_init=[0.0, 1.0])
+    """
+)
+
+
+@pytest.mark.timeout(300)
+def test_kill_during_a_checkpoint_write_then_resume_is_bitwise_the_whole_run(tmp_path):
+    run_dir = tmp_path / "run"
+    script = tmp_path / "kill.py"
+    script.write_text(KILL_MID_WRITE)
+    proc = subprocess.run([sys.executable, str(script), str(run_dir)], env=ENV, timeout=240)
+    assert proc.returncode == -signal.SIGKILL
+    names = sorted(os.listdir(run_dir / "checkpoints"))
+    assert names == ["update_00000002", "update_00000004", "update_00000006.tmp"], names
+    assert (run_dir / "checkpoints" / "update_00000006.tmp" / "state.npz").exists()
+    resumed = rcpo_jax.sweep(SMALL, chunk_updates=2, run_dir=str(run_dir), resume=True, **AXES)
+    whole = rcpo_jax.sweep(SMALL, chunk_updates=2, **AXES)
+    assert_same_run(whole, resumed)
+    np.testing.assert_array_equal(
+        read_log(str(run_dir))["episode_return"], whole.metrics["episode_return"]
+    )
+    assert not [n for n in os.listdir(run_dir / "checkpoints") if n.endswith(".tmp")]
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garble_manifest", "delete_state"])
+def test_unreadable_newest_checkpoint_falls_back_to_the_older_one(tmp_path, damage):
+    run_dir = tmp_path / "run"
+    whole = rcpo_jax.sweep(SMALL, chunk_updates=4, **AXES)
+
+    def stop_after_two_chunks(steps, metrics):
+        if steps >= 8 * 256:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        rcpo_jax.sweep(
+            SMALL, chunk_updates=4, run_dir=str(run_dir), on_chunk=stop_after_two_chunks, **AXES
+        )
+    newest = run_dir / "checkpoints" / "update_00000008"
+    if damage == "truncate":
+        data = (newest / "state.npz").read_bytes()
+        (newest / "state.npz").write_bytes(data[: len(data) // 2])
+    elif damage == "garble_manifest":
+        (newest / "manifest.json").write_text("{not json")
+    else:
+        (newest / "state.npz").unlink()
+    with pytest.warns(
+        CheckpointWarning, match=r"update_00000008 cannot be read .*resuming from update 4"
+    ):
+        resumed = rcpo_jax.sweep(SMALL, chunk_updates=4, run_dir=str(run_dir), resume=True, **AXES)
+    assert_same_run(whole, resumed)
+    # The unreadable checkpoint is kept aside, never deleted.
+    assert any(n.endswith(".unreadable") for n in os.listdir(run_dir / "checkpoints"))
+
+
+def test_no_readable_checkpoint_is_a_checkpoint_error(tmp_path):
+    run_dir = tmp_path / "run"
+    rcpo_jax.train(SMALL, chunk_updates=5, run_dir=str(run_dir))
+    for name in os.listdir(run_dir / "checkpoints"):
+        (run_dir / "checkpoints" / name / "manifest.json").write_text("garbled")
+    with pytest.warns(CheckpointWarning), pytest.raises(CheckpointError, match="no checkpoint"):
+        rcpo_jax.train(SMALL, chunk_updates=5, run_dir=str(run_dir), resume=True)
+
+
+HALFCHEETAH = Config.preset(
+    "halfcheetah-seed",
+    total_timesteps=4 * 8 * 6,
+    num_envs=4,
+    num_steps=8,
+    update_epochs=1,
+    num_minibatches=2,
+    hidden_sizes=(16, 16),
+)
+
+HALFCHEETAH_KILL = textwrap.dedent(
+    """
+    import os, sys
+    import rcpo_jax
+    from rcpo_jax import Config
+
+    config = Config.from_dict(__import__("json").loads(sys.argv[2]))
+
+    def die(steps, metrics):
+        if steps >= 4 * config.batch_size:
+            os._exit(17)
+
+    rcpo_jax.train(config, chunk_updates=2, run_dir=sys.argv[1], on_chunk=die)
+    """
+)
+
+
+@pytest.mark.timeout(400)
+def test_halfcheetah_run_dir_checkpoints_resumes_bitwise_and_saves_its_policy(tmp_path):
+    run_dir = tmp_path / "cheetah"
+    script = tmp_path / "kill.py"
+    script.write_text(HALFCHEETAH_KILL)
+    argv = [sys.executable, str(script), str(run_dir), json.dumps(HALFCHEETAH.to_dict())]
+    proc = subprocess.run(argv, env=ENV, timeout=300, capture_output=True, text=True)
+    assert proc.returncode == 17, proc.stderr[-3000:]
+    assert sorted(os.listdir(run_dir / "checkpoints")) == ["update_00000002", "update_00000004"]
+    resumed = rcpo_jax.train(HALFCHEETAH, chunk_updates=2, run_dir=str(run_dir), resume=True)
+    whole = rcpo_jax.train(HALFCHEETAH, chunk_updates=2)
+    assert_same_run(whole, resumed)
+    policy = rcpo_jax.load(str(run_dir / "policy"))
+    obs = np.zeros((3, 17), np.float32)
+    np.testing.assert_array_equal(policy(obs), rcpo_jax.make_policy(HALFCHEETAH, whole.params)(obs))
+
+
+def test_extending_a_finished_run_continues_it(tmp_path):
+    config = SMALL.replace(anneal_lr=False, total_timesteps=8 * 32 * 6)
+    run_dir = str(tmp_path / "run")
+    rcpo_jax.train(config, chunk_updates=3, run_dir=run_dir)
+    longer = config.replace(total_timesteps=8 * 32 * 12)
+    extended = rcpo_jax.train(longer, chunk_updates=3, run_dir=run_dir, resume=True)
+    whole = rcpo_jax.train(longer, chunk_updates=3)
+    assert_same_run(whole, extended)
+    assert extended.trained_updates == 6
+    saved = json.load(open(os.path.join(run_dir, "config.json")))
+    assert (
+        saved["config"]["total_timesteps"] == 8 * 32 * 12 and saved["extended_from"] == 8 * 32 * 6
+    )
+    # With an annealed learning rate the schedule of the updates already run would change.
+    annealed = str(tmp_path / "annealed")
+    rcpo_jax.train(SMALL, chunk_updates=5, run_dir=annealed)
+    with pytest.raises(ConfigMismatchError, match="anneal_lr=True"):
+        rcpo_jax.train(SMALL.replace(total_timesteps=SMALL.total_timesteps * 2),
+                       run_dir=annealed, resume=True)  # fmt: skip
+
+
+@pytest.mark.timeout(300)
+def test_cli_resume_with_the_default_progress_table_after_kill_9(tmp_path):
+    run_dir = tmp_path / "cp"
+    base = [sys.executable, "-m", "rcpo_jax", "train", "--preset", "cartpole-seed",
+            "--total-timesteps", "300000", "--chunk-updates", "2",
+            "--run-dir", str(run_dir)]  # fmt: skip
+    proc = subprocess.Popen(base, env=ENV, cwd=tmp_path, stdout=subprocess.DEVNULL)
+    deadline = time.time() + 200
+    checkpoints = run_dir / "checkpoints"
+    while time.time() < deadline and proc.poll() is None:
+        if checkpoints.exists() and [n for n in os.listdir(checkpoints) if not n.endswith(".tmp")]:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
+    out = subprocess.run([*base, "--resume"], env=ENV, cwd=tmp_path, capture_output=True,
+                         text=True, timeout=200)  # fmt: skip
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "resumed at" in out.stdout and "steps/s" in out.stdout
+    assert "Traceback" not in out.stderr
+
+
+# --------------------------------------------------------------------------------------
+# Bad input: one line on stderr naming the field or file, exit 2 (1 for a failed run).
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    config = Config(total_timesteps=8 * 32 * 4, num_envs=8, num_steps=32)
+    rcpo_jax.train(config, run_dir=str(root / "run"))
+    rcpo_jax.sweep(config, run_dir=str(root / "sweep"), seed=[0, 1])
+    (root / "taken.json").write_text("{}")
+    (root / "notarun").mkdir()
+    (root / "notarun" / "notes.txt").write_text("mine")
+    (root / "afile").write_text("x")
+    (root / "garbled").mkdir()
+    (root / "garbled" / "config.json").write_text("{oops")
+    return root
+
+
+def bad_inputs(r):
+    """(argv, exit code, text stderr must hold); `r` is the folder of the `runs` fixture."""
+    run, sweep = str(r / "run"), str(r / "sweep")
+    t = ["train", *TINY_FLAGS]
+    return [
+        (["train", "--gamma", "2"], 2, "gamma: must be in (0, 1]"),
+        (["train", "--env", "pong"], 2, "env: must be one of"),
+        (["train", "--num-envs", "0"], 2, "num_envs: must be a positive integer"),
+        (["train", "--num-minibatches", "3"], 2, "num_minibatches: must divide"),
+        (["train", "--activation", "swish"], 2, "activation: must be one of"),
+        (["train", "--hidden-sizes", "0"], 2, "hidden_sizes: must be"),
+        (["train", "--lagrange-lr", "-1"], 2, "lagrange_lr: must be"),
+        (["train", "--total-timesteps", "10"], 2, "total_timesteps: must be at least"),
+        (["train", "--constraint-estimate", "max"], 2, "constraint_estimate: must be one of"),
+        (["train", "--seed", "-1"], 2, "seed: must be an integer"),
+        (["train", "--preset", "nope"], 2, "--preset: invalid choice"),
+        (["train", "--num-envs", "eight"], 2, "--num-envs: invalid int value"),
+        (["train", "--frobnicate"], 2, "unrecognized arguments: --frobnicate"),
+        (["sweep", "--sweep", "num_envs=4,8"], 2, "num_envs: is a static field"),
+        (["sweep", "--sweep", "seed=0,1", "--sweep", "gamma=0.9"], 2, "same length"),
+        (["sweep", "--sweep", "gamma"], 2, "--sweep: expected NAME=V1,V2"),
+        (["sweep", "--sweep", "gama=0.9,0.99"], 2, "gama: not a Config field"),
+        (["sweep", "--sweep", "gamma=a,b"], 2, "gamma: --sweep values must be floats"),
+        (["sweep"], 2, "--sweep/--grid: give at least one axis"),
+        (["sweep", "--sweep", "seed=0", "--grid", "seed=1,2"], 2, "seed: is both"),
+        ([*t, "--json", str(r / "taken.json")], 2, "--json: "),
+        ([*t, "--json", str(r / "nodir" / "out.json")], 2, "--json: the folder"),
+        ([*t, "--save", run], 2, "--save: "),
+        ([*t, "--chunk-updates", "0"], 2, "chunk_updates: must be an integer"),
+        ([*t, "--checkpoint-every", "-1", "--run-dir", str(r / "new")], 2, "checkpoint_every"),
+        ([*t, "--eval-every", "1", "--eval-episodes", "0"], 2, "eval_episodes: must be positive"),
+        ([*t, "--resume"], 2, "run_dir: resume, checkpoint_every and tensorboard need"),
+        ([*t, "--run-dir", str(r / "afile")], 2, "run_dir: "),
+        ([*t, "--run-dir", str(r / "nodir" / "run")], 2, "run_dir: the parent folder"),
+        ([*t, "--run-dir", str(r / "notarun"), "--resume"], 2, "not a run directory"),
+        ([*t, "--run-dir", str(r / "notarun")], 2, "not a run directory"),
+        ([*t, "--run-dir", run], 2, "already holds a run; pass resume=True (--resume)"),
+        ([*t, "--run-dir", run, "--resume", "--gamma", "0.9"], 2, "gamma: saved 0.99, now 0.9"),
+        ([*t, "--run-dir", str(r / "garbled"), "--resume"], 1, "config.json cannot be read"),
+        (["eval", "--run-dir", run, "--episodes", "0"], 2, "num_episodes: must be a positive"),
+        (["eval", "--policy", str(r / "nothing")], 2, "holds no saved policy"),
+        (["eval"], 2, "--policy/--run-dir: give exactly one"),
+        (["eval", "--run-dir", sweep], 2, "member: "),
+        (["eval", "--run-dir", run, "--member", "1"], 2, "member: "),
+        (["plot", "--run-dir", str(r / "nothing"), "--out", str(r / "p.png")], 2, "run_dir: "),
+        (["plot", "--run-dir", run, "--out", str(r / "taken.json")], 2, "--out: "),
+        (["render", "--run-dir", run, "--out", str(r / "taken.json")], 2, "--out: "),
+    ]
+
+
+def test_bad_cli_input_gives_one_line_and_an_exit_code(runs, capsys):
+    cases = bad_inputs(runs)
+    assert len(cases) >= 25
+    for argv, code, text in cases:
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        err = capsys.readouterr().err
+        assert exit_info.value.code == code, (argv, exit_info.value.code, err)
+        assert text in err, (argv, err)
+        assert err.startswith("error: ") and "Traceback" not in err, (argv, err)
+        assert len(err.strip().splitlines()) == 1, (argv, err)
+
+
+@pytest.mark.timeout(200)
+def test_cli_errors_print_no_traceback_in_a_real_process(tmp_path):
+    cases = [
+        (["train", "--gamma", "2"], 2, "gamma: must be in (0, 1]"),
+        # without the mujoco extra: a one-line error naming it
+        (["train", "--env", "halfcheetah"], 2, "pip install 'rcpo_jax[mujoco]'"),
+    ]
+    for argv, code, text in cases:
+        prelude = "import sys; sys.modules['mujoco'] = None; " if "halfcheetah" in argv else ""
+        src = f"{prelude}from rcpo_jax.cli import main; main({argv!r})"
+        proc = subprocess.run([sys.executable, "-c", src], env=ENV, capture_output=True,
+                              text=True, timeout=90)  # fmt: skip
+        assert proc.returncode == code, proc.stderr
+        assert text in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_divergence_in_the_cli_is_exit_1_naming_the_member(tmp_path, capsys):
+    from test_longruns import POISONED  # registers cartpole_poisoned
+
+    flags = ["--env", "cartpole_poisoned", "--total-timesteps", str(POISONED.total_timesteps),
+             "--num-envs", "8", "--num-steps", "32", "--quiet"]  # fmt: skip
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", *flags, "--sweep", "lagrange_init=0,1", "--sweep", "seed=0,0"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 1
+    assert "error: member 1 (lagrange_init=1.0, seed=0) became non-finite" in err
+
+
+def test_the_same_bad_inputs_raise_typed_exceptions_through_the_api(runs):
+    tiny = Config(total_timesteps=8 * 32 * 4, num_envs=8, num_steps=32)
+    cases = [
+        (lambda: Config(gamma=2.0), ValueError, "gamma: must be in"),
+        (lambda: Config(env="pong"), ValueError, "env: must be one of"),
+        (lambda: Config(num_minibatches=3), ValueError, "num_minibatches"),
+        (lambda: Config.preset("nope"), ValueError, "preset: must be one of"),
+        (lambda: rcpo_jax.sweep(tiny, num_envs=[4, 8]), ValueError, "num_envs: is a static"),
+        (lambda: rcpo_jax.sweep(tiny, seed=[0, 1], gamma=[0.9]), ValueError, "same length"),
+        (lambda: rcpo_jax.sweep(tiny), ValueError, "give at least one axis"),
+        (lambda: rcpo_jax.grid(seed=3), ValueError, "seed: a grid axis"),
+        (lambda: rcpo_jax.train(tiny, chunk_updates=0), ValueError, "chunk_updates"),
+        (lambda: rcpo_jax.train(tiny, resume=True), ValueError, "run_dir: resume"),
+        (lambda: rcpo_jax.train(tiny, eval_every=1, eval_episodes=0), ValueError, "eval_episodes"),
+        (lambda: rcpo_jax.train(tiny, run_dir=str(runs / "run")), FileExistsError, "already"),
+        (lambda: rcpo_jax.train(tiny, run_dir=str(runs / "notarun")), FileExistsError, "not a run"),
+        (
+            lambda: rcpo_jax.train(tiny, run_dir=str(runs / "nodir" / "x")),
+            FileNotFoundError,
+            "parent",
+        ),
+        (
+            lambda: rcpo_jax.train(tiny.replace(gamma=0.9), run_dir=str(runs / "run"), resume=True),
+            ConfigMismatchError,
+            "gamma: saved",
+        ),
+        (
+            lambda: rcpo_jax.train(tiny, run_dir=str(runs / "garbled"), resume=True),
+            CheckpointError,
+            "cannot be read",
+        ),
+        (lambda: rcpo_jax.load(str(runs / "nothing")), FileNotFoundError, "no saved policy"),
+        (lambda: rcpo_jax.load(str(runs / "sweep" / "policy")), ValueError, "member:"),
+        (lambda: rcpo_jax.load_run(str(runs / "nothing")), FileNotFoundError, "run_dir:"),
+        (
+            lambda: rcpo_jax.evaluate(rcpo_jax.load(str(runs / "run" / "policy")).params, tiny, 0),
+            ValueError,
+            "num_episodes",
+        ),
+        (
+            lambda: rcpo_jax.load_run(str(runs / "run")).plot(str(runs / "taken.json")),
+            FileExistsError,
+            "exists",
+        ),
+    ]
+    for call, kind, text in cases:
+        with pytest.raises(kind, match=None) as info:
+            call()
+        assert text in str(info.value), (text, str(info.value))
