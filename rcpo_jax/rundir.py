@@ -115,9 +115,13 @@ class RunDir:
         config_path = os.path.join(self.path, CONFIG_FILE)
         if os.path.exists(self.path) and not os.path.isdir(self.path):
             raise FileExistsError(f"run_dir: {self.path} exists and is not a directory")
-        parent = os.path.dirname(self.path)
-        if not os.path.isdir(parent):
-            raise FileNotFoundError(f"run_dir: the parent folder {parent} does not exist")
+        ancestor = os.path.dirname(self.path)
+        while not os.path.exists(ancestor):  # missing parents are created, as with mkdir -p
+            ancestor = os.path.dirname(ancestor)
+        if not os.path.isdir(ancestor):
+            raise NotADirectoryError(f"run_dir: {ancestor} is a file, not a folder")
+        if not os.access(ancestor, os.W_OK):
+            raise PermissionError(f"run_dir: {ancestor} is not writable")
         occupied = os.path.isdir(self.path) and bool(os.listdir(self.path))
         is_run = os.path.exists(config_path)
         if occupied and not is_run:
@@ -134,8 +138,6 @@ class RunDir:
             self._check_saved(config_path)
         else:
             os.makedirs(self.path, exist_ok=True)
-            if not os.access(self.path, os.W_OK):
-                raise PermissionError(f"run_dir: {self.path} is not writable")
             with open(config_path, "x") as f:
                 json.dump(self.description, f, indent=1)
         self.checkpoint_dir = os.path.join(self.path, "checkpoints")

@@ -256,7 +256,7 @@ def bad_inputs(r):
         ([*t, "--eval-every", "1", "--eval-episodes", "0"], 2, "eval_episodes: must be positive"),
         ([*t, "--resume"], 2, "run_dir: resume, checkpoint_every and tensorboard need"),
         ([*t, "--run-dir", str(r / "afile")], 2, "run_dir: "),
-        ([*t, "--run-dir", str(r / "nodir" / "run")], 2, "run_dir: the parent folder"),
+        ([*t, "--run-dir", str(r / "afile" / "run")], 2, "afile is a file, not a folder"),
         ([*t, "--run-dir", str(r / "notarun"), "--resume"], 2, "not a run directory"),
         ([*t, "--run-dir", str(r / "notarun")], 2, "not a run directory"),
         ([*t, "--run-dir", run], 2, "already holds a run; pass resume=True (--resume)"),
@@ -331,9 +331,9 @@ def test_the_same_bad_inputs_raise_typed_exceptions_through_the_api(runs):
         (lambda: rcpo_jax.train(tiny, run_dir=str(runs / "run")), FileExistsError, "already"),
         (lambda: rcpo_jax.train(tiny, run_dir=str(runs / "notarun")), FileExistsError, "not a run"),
         (
-            lambda: rcpo_jax.train(tiny, run_dir=str(runs / "nodir" / "x")),
-            FileNotFoundError,
-            "parent",
+            lambda: rcpo_jax.train(tiny, run_dir=str(runs / "afile" / "x")),
+            NotADirectoryError,
+            "is a file, not a folder",
         ),
         (
             lambda: rcpo_jax.train(tiny.replace(gamma=0.9), run_dir=str(runs / "run"), resume=True),
