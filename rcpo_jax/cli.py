@@ -19,7 +19,22 @@ import numpy as np
 
 from rcpo_jax import presets
 from rcpo_jax.acting import make_env
-from rcpo_jax.config import Config, field_help, field_type, static_field_names
+from rcpo_jax.config import (
+    Config,
+    field_help,
+    field_type,
+    per_constraint_field_names,
+    static_field_names,
+)
+
+
+def per_constraint_value(text: str) -> float | tuple[float, ...]:
+    """`0.25` -> 0.25; `0.25,0.025` -> (0.25, 0.025): one value per constraint."""
+    parts = [float(p) for p in text.split(",")]
+    return parts[0] if len(parts) == 1 else tuple(parts)
+
+
+per_constraint_value.__name__ = "number or comma-separated numbers"
 
 
 def add_config_flags(parser: argparse.ArgumentParser) -> None:
@@ -46,6 +61,10 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
         elif ftype is tuple:
             group.add_argument(
                 flag, dest=field.name, default=None, type=int, nargs="+", metavar="N", help=text
+            )
+        elif field.name in per_constraint_field_names():
+            group.add_argument(
+                flag, dest=field.name, default=None, type=per_constraint_value, help=text
             )
         else:
             group.add_argument(flag, dest=field.name, default=None, type=ftype, help=text)
@@ -78,7 +97,10 @@ def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[
             raise ValueError(f"{name}: given twice (in {flag} {spec!r})")
         cast = field_type(name)
         try:
-            axes[name] = [cast(v) for v in values.split(",")]
+            if name in per_constraint_field_names():  # a vector value is a:b (one per constraint)
+                axes[name] = [per_constraint_value(v.replace(":", ",")) for v in values.split(",")]
+            else:
+                axes[name] = [cast(v) for v in values.split(",")]
         except ValueError:
             msg = f"{name}: {flag} values must be {cast.__name__}s (got {values!r})"
             raise ValueError(msg) from None
@@ -102,8 +124,10 @@ def combine_axes(zipped: dict[str, list], product: dict[str, list]) -> dict[str,
     return {**out, **{k: v for k, v in rows.items() if k != "row"}}
 
 
-def _fmt(value: float, spec: str) -> str:
-    return "-" if not np.isfinite(value) else format(value, spec)
+def _fmt(value: Any, spec: str) -> str:
+    """A number, or one per constraint joined by '/'; '-' where not finite."""
+    values = np.ravel(np.asarray(value, np.float64))
+    return "/".join("-" if not np.isfinite(v) else format(v, spec).strip() for v in values)
 
 
 def summary(result) -> str:
@@ -199,7 +223,9 @@ def _add_run_flags(p: argparse.ArgumentParser, sweep: bool) -> None:
             default=[],
             metavar="NAME=V1,V2",
             help="a zipped sweep axis over a traced field, e.g. --sweep lagrange_init=0,0.1,1; "
-            "several --sweep axes are zipped (same length, one member per position)",
+            "several --sweep axes are zipped (same length, one member per position); a value "
+            "with one entry per constraint is written a:b, e.g. "
+            "--sweep cost_limit=0.2:0.02,0.3:0.03",
         )
         g.add_argument(
             "--grid",

@@ -9,9 +9,11 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from rcpo_jax import presets
+from rcpo_jax.envs import env_class
 from rcpo_jax.lagrange import ESTIMATES as CONSTRAINT_ESTIMATES
 
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
@@ -26,6 +28,15 @@ def _traced(default: Any, help: str, kind: type | None = None) -> Any:
     kind = kind or type(default)
     return dataclasses.field(
         default=default, metadata={"static": False, "help": help, "type": kind}
+    )
+
+
+def _per_constraint(default: Any, help: str) -> Any:
+    """A traced float that takes one value per constraint (a scalar applies to all)."""
+    help += "; one value per constraint (a,b,...) or one for all"
+    return dataclasses.field(
+        default=default,
+        metadata={"static": False, "help": help, "type": float, "per_constraint": True},
     )
 
 
@@ -55,17 +66,42 @@ class Config:
         "each episode's per-step average cost (the seed's); 'rollout' = mean cost over all "
         "rollout steps",
     )
+    pid_d_delay: int = _static(
+        10,
+        "PID Lagrangian: updates over which the derivative term measures the smoothed cost's "
+        "rise (OmniSafe pid_d_delay)",
+    )
     # Traced: plain numbers inside the compiled program, so a sweep over them compiles once.
     seed: int = _traced(0, "random seed (network init, env resets, sampling)")
     actor_lr: float = _traced(2.5e-4, "actor (policy) Adam learning rate")
     critic_lr: float = _traced(1e-3, "critic (value) Adam learning rate")
-    lagrange_lr: float = _traced(0.0, "multiplier learning rate; 0 keeps lambda fixed")
-    lagrange_init: float = _traced(0.0, "initial Lagrange multiplier lambda (>= 0)")
-    cost_limit: float | None = _traced(
+    lagrange_lr: float | tuple[float, ...] = _per_constraint(
+        0.0,
+        "multiplier learning rate (RCPO; the PID integral gain K_i, OmniSafe pid_ki); "
+        "0 keeps lambda fixed",
+    )
+    lagrange_init: float | tuple[float, ...] = _per_constraint(
+        0.0, "initial Lagrange multiplier lambda (>= 0; OmniSafe lagrangian_multiplier_init)"
+    )
+    cost_limit: float | tuple[float, ...] | None = _per_constraint(
         None,
         "constraint threshold alpha (per-step average cost): the run aims for C <= alpha; "
         "None = the env's default (cartpole -2.0, halfcheetah 0.25, halfcheetah_velocity 0.025)",
-        kind=float,
+    )
+    pid_kp: float | tuple[float, ...] = _per_constraint(
+        0.0, "PID Lagrangian proportional gain K_p on the smoothed error (OmniSafe pid_kp)"
+    )
+    pid_kd: float | tuple[float, ...] = _per_constraint(
+        0.0, "PID Lagrangian derivative gain K_d on the smoothed cost's rise (OmniSafe pid_kd)"
+    )
+    pid_delta_p_ema_alpha: float | tuple[float, ...] = _per_constraint(
+        0.95, "PID: EMA factor of the error for the proportional term, in [0, 1) (as OmniSafe)"
+    )
+    pid_delta_d_ema_alpha: float | tuple[float, ...] = _per_constraint(
+        0.95, "PID: EMA factor of the cost for the derivative term, in [0, 1) (as OmniSafe)"
+    )
+    lagrange_max: float | tuple[float, ...] = _per_constraint(
+        math.inf, "cap on lambda, > 0 (inf: none; OmniSafe penalty_max)"
     )
     gamma: float = _traced(0.99, "discount factor, in (0, 1]")
     gae_lambda: float = _traced(0.95, "GAE trace parameter, in [0, 1]")
@@ -78,6 +114,10 @@ class Config:
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):
             object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
+        for name in per_constraint_field_names():
+            value = getattr(self, name)
+            if isinstance(value, (list, np.ndarray)):
+                object.__setattr__(self, name, tuple(float(v) for v in np.ravel(value)))
         _validate(self)
 
     def replace(self, **changes: Any) -> Config:
@@ -109,24 +149,34 @@ class Config:
         return tuple((name, getattr(self, name)) for name in static_field_names())
 
     @property
-    def effective_cost_limit(self) -> float:
+    def effective_cost_limit(self) -> float | tuple[float, ...]:
         """cost_limit, or the env's default when it is None."""
         if self.cost_limit is not None:
             return self.cost_limit
-        from rcpo_jax.envs import env_class
-
         return env_class(self.env).default_cost_limit
 
+    @property
+    def num_costs(self) -> int:
+        """How many constraints the env has (its `num_costs`)."""
+        return env_class(self.env).num_costs
+
     def hyperparams(self) -> HyperParams:
-        """The traced fields as arrays, ready to stack into a sweep."""
+        """The traced fields as arrays, ready to stack into a sweep.
+
+        Per-constraint fields are scalars for a one-constraint env and `[num_costs]` vectors
+        (a scalar broadcast) otherwise.
+        """
         values = {name: getattr(self, name) for name in traced_field_names()}
         values["cost_limit"] = self.effective_cost_limit
-        return HyperParams(
-            **{
-                name: jnp.asarray(value, jnp.uint32 if name == "seed" else jnp.float32)
-                for name, value in values.items()
-            }
-        )
+        shape = () if self.num_costs == 1 else (self.num_costs,)
+        out = {}
+        for name, value in values.items():
+            if name in per_constraint_field_names():
+                value = jnp.asarray(value, jnp.float32).reshape(-1)
+                out[name] = jnp.broadcast_to(value, (self.num_costs,)).reshape(shape)
+            else:
+                out[name] = jnp.asarray(value, jnp.uint32 if name == "seed" else jnp.float32)
+        return HyperParams(**out)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-friendly dict of every field."""
@@ -143,6 +193,9 @@ class Config:
         data = dict(data)
         if "hidden_sizes" in data:
             data["hidden_sizes"] = tuple(data["hidden_sizes"])
+        for name in per_constraint_field_names():
+            if isinstance(data.get(name), list):
+                data[name] = tuple(data[name])
         return cls(**data)
 
     @classmethod
@@ -169,6 +222,11 @@ class HyperParams:
     lagrange_lr: Any
     lagrange_init: Any
     cost_limit: Any
+    pid_kp: Any
+    pid_kd: Any
+    pid_delta_p_ema_alpha: Any
+    pid_delta_d_ema_alpha: Any
+    lagrange_max: Any
     gamma: Any
     gae_lambda: Any
     clip_eps: Any
@@ -188,6 +246,11 @@ def static_field_names() -> list[str]:
 
 def traced_field_names() -> list[str]:
     return [f.name for f in dataclasses.fields(Config) if not f.metadata["static"]]
+
+
+def per_constraint_field_names() -> list[str]:
+    """Traced fields that take one value per constraint."""
+    return [f.name for f in dataclasses.fields(Config) if f.metadata.get("per_constraint")]
 
 
 def field_help() -> dict[str, str]:
@@ -230,6 +293,23 @@ def _check_real(config: Config, name: str, low: float, high: float, allowed: str
         _fail(name, allowed, value)
 
 
+def _check_per_constraint(
+    config: Config, name: str, low: float, high: float, allowed: str, open_low=False, inf=False
+):
+    """A number, or a tuple of one number per constraint, each in range."""
+    value = getattr(config, name)
+    k = config.num_costs
+    values = value if isinstance(value, tuple) else (value,)
+    if isinstance(value, tuple) and len(value) not in (1, k):
+        _fail(name, f"one number or {k} (one per constraint of {config.env!r})", value)
+    for v in values:
+        ok = _is_real(v) or (inf and isinstance(v, float) and v == math.inf)
+        if not ok:
+            _fail(name, f"a finite number, {allowed}", value)
+        if v < low or v > high or (open_low and v == low):
+            _fail(name, allowed, value)
+
+
 def _validate(config: Config) -> None:
     from rcpo_jax.envs import names as env_names
 
@@ -262,10 +342,17 @@ def _validate(config: Config) -> None:
     inf = math.inf
     _check_real(config, "actor_lr", 0.0, inf, "> 0", open_low=True)
     _check_real(config, "critic_lr", 0.0, inf, "> 0", open_low=True)
-    _check_real(config, "lagrange_lr", 0.0, inf, ">= 0")
-    _check_real(config, "lagrange_init", 0.0, inf, ">= 0")
+    _check_per_constraint(config, "lagrange_lr", 0.0, inf, ">= 0")
+    _check_per_constraint(config, "lagrange_init", 0.0, inf, ">= 0")
     if config.cost_limit is not None:
-        _check_real(config, "cost_limit", -inf, inf, "finite or None")
+        _check_per_constraint(config, "cost_limit", -inf, inf, "finite or None")
+    _check_per_constraint(config, "pid_kp", 0.0, inf, ">= 0")
+    _check_per_constraint(config, "pid_kd", 0.0, inf, ">= 0")
+    _check_per_constraint(config, "pid_delta_p_ema_alpha", 0.0, 0.999999, "in [0, 1)")
+    _check_per_constraint(config, "pid_delta_d_ema_alpha", 0.0, 0.999999, "in [0, 1)")
+    _check_per_constraint(config, "lagrange_max", 0.0, inf, "> 0 (inf: no cap)", True, inf=True)
+    if not _is_int(config.pid_d_delay) or config.pid_d_delay < 1:
+        _fail("pid_d_delay", "a positive integer", config.pid_d_delay)
     _check_real(config, "gamma", 0.0, 1.0, "in (0, 1]", open_low=True)
     _check_real(config, "gae_lambda", 0.0, 1.0, "in [0, 1]")
     _check_real(config, "clip_eps", 0.0, inf, "> 0", open_low=True)

@@ -1,10 +1,25 @@
 """The Lagrange multiplier: its state, the constraint estimate C, the update rule and the penalty.
 
 The training program calls four functions and knows nothing else about the multiplier:
-`init(hp)` for the first state, `penalty(state, cost)` for the `lambda * c` inside GAE,
-`update(state, samples, hp, estimate)` once per rollout, and `value(state)` for the metrics.
-A new rule (PID, several constraints) changes this file and the fields it reads from
-`HyperParams`, nothing in the program.
+`init(hp, d_delay)` for the first state, `penalty(state, cost)` for the `lambda . c` inside
+GAE, `update(state, samples, hp, estimate)` once per rollout, and `value(state)` for the
+metrics. Every quantity is per constraint: a scalar with one constraint, `[num_costs]` with
+several.
+
+The rule is the PID Lagrangian (Stooke, Achiam and Abbeel, ICML 2020), of which RCPO's
+projected ascent is the integral-only case. Per update, with the estimate C_k and
+e_k = C_k - alpha:
+
+    I_k = max(0, I_{k-1} + K_i e_k),  I_0 = lagrange_init
+    P_k = K_p * ema_p(e)_k,           ema_p(x)_k = a_p ema_p(x)_{k-1} + (1 - a_p) x_k
+    D_k = K_d * max(0, ema_d(C)_k - ema_d(C)_{k-d_delay})   (the same EMA, factor a_d)
+    lambda_k = clip(I_k + P_k + D_k, 0, lagrange_max)
+
+K_i is `lagrange_lr`, K_p `pid_kp`, K_d `pid_kd`, a_p and a_d the two EMA factors, as in
+OmniSafe's PIDLagrangian (both EMAs start at 0, the delayed values too). With K_p = K_d = 0
+(the defaults) lambda_k = I_k, RCPO's `lambda <- max(0, lambda + lr (C - alpha))`, and a
+fixed multiplier (K_i = 0) never moves, not even for a non-finite C. An update without an
+estimate (no finished episode) leaves the whole state untouched.
 """
 
 from __future__ import annotations
@@ -18,14 +33,20 @@ ESTIMATES = ("episodes", "rollout")
 
 @struct.dataclass
 class LagrangeState:
-    """Everything the multiplier rule carries from one update to the next."""
+    """Everything the multiplier rule carries from one update to the next (per constraint)."""
 
-    multiplier: jax.Array  # lambda >= 0
+    multiplier: jax.Array  # lambda, in [0, lagrange_max]
+    integral: jax.Array  # I
+    error_ema: jax.Array  # ema_p(C - alpha)
+    cost_ema: jax.Array  # ema_d(C)
+    cost_ema_history: (
+        jax.Array
+    )  # [d_delay, ...]: ema_d(C) of the last d_delay updates, oldest first
 
 
 @struct.dataclass
 class CostSamples:
-    """What one rollout tells the multiplier, `[T, B]`: step costs and finished episodes."""
+    """What one rollout tells the multiplier, `[T, B]` (costs `[T, B, num_costs]` if several)."""
 
     cost: jax.Array
     done: jax.Array
@@ -42,9 +63,17 @@ class Estimate:
     episodes: jax.Array
 
 
-def init(hp) -> LagrangeState:
-    """The state before the first update: lambda = `lagrange_init`."""
-    return LagrangeState(multiplier=jnp.asarray(hp.lagrange_init, jnp.float32))
+def init(hp, d_delay: int) -> LagrangeState:
+    """The state before the first update: lambda = I = `lagrange_init`, the EMAs at 0."""
+    start = jnp.asarray(hp.lagrange_init, jnp.float32)
+    zeros = jnp.zeros_like(start)
+    return LagrangeState(
+        multiplier=start,
+        integral=start,
+        error_ema=zeros,
+        cost_ema=zeros,
+        cost_ema_history=jnp.zeros((d_delay, *start.shape), jnp.float32),
+    )
 
 
 def value(state: LagrangeState) -> jax.Array:
@@ -53,8 +82,14 @@ def value(state: LagrangeState) -> jax.Array:
 
 
 def penalty(state: LagrangeState, cost: jax.Array) -> jax.Array:
-    """`lambda * c` for step costs of any shape."""
-    return value(state) * cost
+    """`sum_i lambda_i c_i` over the constraint axis (`lambda * c` with one constraint)."""
+    lam = value(state)
+    return lam * cost if lam.ndim == 0 else jnp.sum(lam * cost, axis=-1)
+
+
+def _per_constraint(mask: jax.Array, x: jax.Array) -> jax.Array:
+    """`mask` `[T, B]` broadcast against `x` `[T, B, ...]`."""
+    return mask.reshape(mask.shape + (1,) * (x.ndim - mask.ndim))
 
 
 def episode_average_cost(
@@ -62,11 +97,13 @@ def episode_average_cost(
 ) -> tuple[jax.Array, jax.Array]:
     """The seed's C: over episodes that finished (`done`, `[T, B]`), the mean of cost sum / length.
 
-    Returns (C, number of finished episodes); C is 0 where none finished.
+    `episode_cost` is `[T, B]` or `[T, B, num_costs]`. Returns (C, number of finished
+    episodes); C is 0 where none finished.
     """
     count = done.sum()
-    per_step = episode_cost / jnp.maximum(episode_length, 1).astype(episode_cost.dtype)
-    total = jnp.where(done, per_step, 0.0).sum()
+    length = jnp.maximum(episode_length, 1).astype(episode_cost.dtype)
+    per_step = episode_cost / _per_constraint(length, episode_cost)
+    total = jnp.where(_per_constraint(done, per_step), per_step, 0.0).sum(axis=(0, 1))
     return total / jnp.maximum(count, 1), count
 
 
@@ -78,7 +115,7 @@ def estimate(samples: CostSamples, kind: str) -> Estimate:
     if kind == "episodes":
         return Estimate(episode_cost, completed > 0, completed)
     if kind == "rollout":
-        return Estimate(samples.cost.mean(), jnp.bool_(True), completed)
+        return Estimate(samples.cost.mean(axis=(0, 1)), jnp.bool_(True), completed)
     raise ValueError(f"constraint_estimate: must be one of {ESTIMATES} (got {kind!r})")
 
 
@@ -91,11 +128,32 @@ def multiplier_step(
 ) -> jax.Array:
     """`lambda <- max(0, lambda + lagrange_lr * (C - cost_limit))`, skipped without an estimate.
 
-    With `lagrange_lr = 0` lambda is returned untouched, even for a non-finite C
-    (0 * inf would otherwise make a fixed multiplier NaN).
+    RCPO's projected ascent, and the integral term of the PID rule. With `lagrange_lr = 0`
+    lambda is returned untouched, even for a non-finite C (0 * inf would otherwise make a
+    fixed multiplier NaN).
     """
     stepped = jnp.maximum(0.0, multiplier + lagrange_lr * (constraint - cost_limit))
     return jnp.where(has_estimate & (lagrange_lr > 0), stepped, multiplier)
+
+
+def pid_step(state: LagrangeState, constraint: jax.Array, has_estimate: jax.Array, hp):
+    """One PID Lagrangian step from the estimate C (see the module docstring)."""
+    error = constraint - hp.cost_limit
+    integral = multiplier_step(
+        state.integral, constraint, hp.cost_limit, hp.lagrange_lr, has_estimate
+    )
+    a_p, a_d = hp.pid_delta_p_ema_alpha, hp.pid_delta_d_ema_alpha
+    error_ema = a_p * state.error_ema + (1.0 - a_p) * error
+    cost_ema = a_d * state.cost_ema + (1.0 - a_d) * constraint
+    rise = jnp.maximum(0.0, cost_ema - state.cost_ema_history[0])
+    # A zero gain contributes exactly nothing (not 0 * a non-finite EMA), so with
+    # K_p = K_d = 0 lambda is the integral term bit for bit: RCPO.
+    proportional = jnp.where(hp.pid_kp > 0, hp.pid_kp * error_ema, 0.0)
+    derivative = jnp.where(hp.pid_kd > 0, hp.pid_kd * rise, 0.0)
+    multiplier = jnp.clip(integral + proportional + derivative, 0.0, hp.lagrange_max)
+    history = jnp.concatenate([state.cost_ema_history[1:], cost_ema[None]], axis=0)
+    stepped = LagrangeState(multiplier, integral, error_ema, cost_ema, history)
+    return jax.tree.map(lambda new, old: jnp.where(has_estimate, new, old), stepped, state)
 
 
 def update(
@@ -103,7 +161,4 @@ def update(
 ) -> tuple[LagrangeState, Estimate]:
     """One multiplier update from a rollout's costs; returns the new state and the estimate."""
     est = estimate(samples, kind)
-    multiplier = multiplier_step(
-        state.multiplier, est.constraint, hp.cost_limit, hp.lagrange_lr, est.has_estimate
-    )
-    return LagrangeState(multiplier=multiplier), est
+    return pid_step(state, est.constraint, est.has_estimate, hp), est

@@ -9,8 +9,17 @@ from typing import Any
 import numpy as np
 
 
+def _g(value: Any) -> str:
+    """A number as %g; a per-constraint tuple as a/b; anything else as str."""
+    if isinstance(value, tuple):
+        return "/".join(_g(v) for v in value)
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
 def group_labels(config: Any, axes: dict[str, list] | None, num_members: int) -> list[str]:
-    """A label per member saying what it is: a fixed lambda, or RCPO with its lr and start.
+    """A label per member saying what it is: a fixed lambda, RCPO (lr, start) or PID (gains).
 
     Seeds are left out so that a member's seeds share one label (one line and band);
     other swept fields are named. `config` is the sweep's base Config.
@@ -18,16 +27,20 @@ def group_labels(config: Any, axes: dict[str, list] | None, num_members: int) ->
     labels = []
     for i in range(num_members):
         member = config.member(axes, i)
-        if member.lagrange_lr > 0:
-            parts = [
-                f"RCPO (lr_lambda={member.lagrange_lr:g}, from lambda={member.lagrange_init:g})"
-            ]
+        lr, start = _g(member.lagrange_lr), _g(member.lagrange_init)
+        learned = np.any(np.asarray(member.lagrange_lr) > 0)
+        pid = np.any(np.asarray(member.pid_kp) > 0) or np.any(np.asarray(member.pid_kd) > 0)
+        if pid:
+            kp, kd = _g(member.pid_kp), _g(member.pid_kd)
+            parts = [f"PID (K_p={kp}, K_i={lr}, K_d={kd}, from lambda={start})"]
+        elif learned:
+            parts = [f"RCPO (lr_lambda={lr}, from lambda={start})"]
         else:
-            parts = [f"fixed lambda={member.lagrange_init:g}"]
+            parts = [f"fixed lambda={start}"]
         parts += [
-            f"{k}={v[i]:g}" if isinstance(v[i], float) else f"{k}={v[i]}"
+            f"{k}={_g(v[i])}"
             for k, v in (axes or {}).items()
-            if k not in ("seed", "lagrange_init", "lagrange_lr")
+            if k not in ("seed", "lagrange_init", "lagrange_lr", "pid_kp", "pid_kd")
         ]
         labels.append(", ".join(parts))
     return labels
@@ -35,20 +48,19 @@ def group_labels(config: Any, axes: dict[str, list] | None, num_members: int) ->
 
 def plot_panels(
     timesteps: np.ndarray,
-    panels: Sequence[tuple[str, np.ndarray]],
+    panels: Sequence[tuple[str, np.ndarray]] | Sequence[Sequence[tuple[str, np.ndarray]]],
     labels: Sequence[str],
     path: str,
     *,
-    cost_limit: float | None = None,
-    cost_panel: str | None = None,
+    limits: dict[str, float] | None = None,
     safe_below: bool = False,
     title: str | None = None,
     overwrite: bool = False,
 ) -> str:
-    """One panel per (ylabel, values [M, U]); members with equal labels share a mean line and band.
+    """Panels of (ylabel, values [M, U]), one row or a list of rows; equal labels share a line.
 
-    The band spans min..max over the group's members (seeds). On the panel named `cost_panel`
-    the cost limit is dashed, and with `safe_below` the region under it is shaded green.
+    Members with equal labels (seeds) share a mean line and a min..max band. A panel named in
+    `limits` gets that cost limit dashed, and with `safe_below` the region under it shaded.
     """
     import matplotlib
 
@@ -57,36 +69,43 @@ def plot_panels(
 
     if os.path.exists(path) and not overwrite:
         raise FileExistsError(f"path: {path} exists; pass overwrite=True or choose a new path")
+    rows = [list(panels)] if isinstance(panels[0][0], str) else [list(r) for r in panels]
+    limits = limits or {}
     timesteps = np.atleast_2d(timesteps)
     order = list(dict.fromkeys(labels))
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(order), 2)))
-    fig, axs = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 3.8), squeeze=False)
-    for ax, (ylabel, values) in zip(axs[0], panels, strict=True):
-        values = np.atleast_2d(values)
-        for color, label in zip(colors, order, strict=False):
-            idx = [i for i, lab in enumerate(labels) if lab == label]
-            x = timesteps[idx[0]]
-            group = values[idx]
-            if np.all(np.isnan(group)):
-                continue
-            with np.errstate(all="ignore"):
-                mean = np.nanmean(group, axis=0)
-            ax.plot(x, mean, color=color, label=label, lw=1.6)
-            if len(idx) > 1:
-                ax.fill_between(
-                    x, np.nanmin(group, 0), np.nanmax(group, 0), color=color, alpha=0.18, lw=0
-                )
-        if ylabel == cost_panel and cost_limit is not None:
-            ax.axhline(cost_limit, color="k", ls="--", lw=1.2, label=f"cost limit {cost_limit:g}")
-            if safe_below:
-                lo = min(ax.get_ylim()[0], cost_limit - 0.5)
-                ax.axhspan(lo, cost_limit, color="tab:green", alpha=0.12, lw=0)
-                ax.axhspan(cost_limit, ax.get_ylim()[1], color="tab:red", alpha=0.06, lw=0)
-        ax.set_xlabel("environment steps")
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-    handles, names = axs[0][0].get_legend_handles_labels()
-    for ax in axs[0][1:]:
+    ncols = max(len(r) for r in rows)
+    fig, axs = plt.subplots(len(rows), ncols, figsize=(5.2 * ncols, 3.8 * len(rows)), squeeze=False)
+    for r, row in enumerate(rows):
+        for ax, (ylabel, values) in zip(axs[r], row, strict=False):
+            values = np.atleast_2d(values)
+            for color, label in zip(colors, order, strict=False):
+                idx = [i for i, lab in enumerate(labels) if lab == label]
+                x = timesteps[idx[0]]
+                group = values[idx]
+                if np.all(np.isnan(group)):
+                    continue
+                with np.errstate(all="ignore"):
+                    mean = np.nanmean(group, axis=0)
+                ax.plot(x, mean, color=color, label=label, lw=1.6)
+                if len(idx) > 1:
+                    ax.fill_between(
+                        x, np.nanmin(group, 0), np.nanmax(group, 0), color=color, alpha=0.18, lw=0
+                    )
+            if ylabel in limits:
+                limit = limits[ylabel]
+                ax.axhline(limit, color="k", ls="--", lw=1.2, label=f"cost limit {limit:g}")
+                if safe_below:
+                    lo = min(ax.get_ylim()[0], limit - 0.5)
+                    ax.axhspan(lo, limit, color="tab:green", alpha=0.12, lw=0)
+                    ax.axhspan(limit, ax.get_ylim()[1], color="tab:red", alpha=0.06, lw=0)
+            ax.set_xlabel("environment steps")
+            ax.set_ylabel(ylabel)
+            ax.grid(alpha=0.3)
+        for ax in axs[r][len(row) :]:
+            ax.axis("off")
+    handles, names = [], []
+    for ax in axs.flat:
         for h, n in zip(*ax.get_legend_handles_labels(), strict=True):
             if n not in names:
                 handles.append(h)
@@ -102,32 +121,49 @@ def plot_panels(
     )
     if title:
         fig.suptitle(title)
-    fig.tight_layout(rect=(0, 0.12 if len(names) > 5 else 0.08, 1, 1))
+    bottom = (0.12 if len(names) > 5 else 0.08) / len(rows)
+    fig.tight_layout(rect=(0, bottom, 1, 1))
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path, dpi=140)
+    fig.savefig(path, dpi=140, bbox_inches="tight")
     plt.close(fig)
     return path
 
 
 def plot(result: Any, path: str, *, overwrite: bool = False) -> str:
-    """Return, cost (cost limit dashed) and lambda of a train or sweep Result, as a PNG."""
+    """Return, cost (cost limit dashed) and lambda of a train or sweep Result, as a PNG.
+
+    With several constraints, one row of panels per constraint, each with its own limit.
+    """
     m = result.metrics
     labels = group_labels(result.config, result.axes, result.num_members)
-    cost_name = "per-step cost (episodes)"
-    panels = [
-        ("episode return", m["episode_return"]),
-        (cost_name, m["episode_cost"]),
-        ("lambda", m["lagrange_multiplier"]),
+    limits = [
+        np.broadcast_to(np.asarray(c.effective_cost_limit, np.float64), (c.num_costs,))
+        for c in map(result.member_config, range(result.num_members))
     ]
-    limits = {c.effective_cost_limit for c in map(result.member_config, range(result.num_members))}
-    limit = limits.pop() if len(limits) == 1 else None
+    num_costs = result.config.num_costs
+    cost = np.asarray(m["episode_cost"])
+    lam = np.asarray(m["lagrange_multiplier"])
+    if num_costs == 1:
+        cost, lam = cost[..., None], lam[..., None]
+    rows, panel_limits = [], {}
+    for i in range(num_costs):
+        name = "per-step cost (episodes)" + (f", constraint {i + 1}" if num_costs > 1 else "")
+        same = {float(lim[i]) for lim in limits}
+        if len(same) == 1:
+            panel_limits[name] = same.pop()
+        rows.append(
+            [
+                ("episode return", m["episode_return"]),
+                (name, cost[..., i]),
+                ("lambda" + (f" {i + 1}" if num_costs > 1 else ""), lam[..., i]),
+            ]
+        )
     return plot_panels(
         m["timesteps"],
-        panels,
+        rows,
         labels,
         path,
-        cost_limit=limit,
-        cost_panel=cost_name,
+        limits=panel_limits,
         title=result.config.env,
         overwrite=overwrite,
     )

@@ -76,11 +76,26 @@ class Metrics:
         "finite": jnp.bool_,
     }
 
+    # Per constraint: `[num_costs]` each when the env has several.
+    PER_CONSTRAINT: ClassVar[tuple[str, ...]] = (
+        "episode_cost",
+        "constraint",
+        "lagrange_multiplier",
+        "rollout_cost",
+    )
+
     @classmethod
-    def zeros(cls) -> Metrics:
+    def zeros(cls, cost_shape: tuple[int, ...] = ()) -> Metrics:
         """The metrics of a skipped update (a partial chunk's tail); dropped by the host."""
-        names = [f.name for f in dataclasses.fields(cls)]
-        return cls(**{n: jnp.zeros((), cls.DTYPES.get(n, jnp.float32)) for n in names})
+        return cls(
+            **{
+                f.name: jnp.zeros(
+                    cost_shape if f.name in cls.PER_CONSTRAINT else (),
+                    cls.DTYPES.get(f.name, jnp.float32),
+                )
+                for f in dataclasses.fields(cls)
+            }
+        )
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -152,11 +167,11 @@ def make_program(
                 critic_opt_state=critic_tx.init(critic_params),
             ),
             timestep=timestep,
-            lagrange=lagrange.init(hp),
+            lagrange=lagrange.init(hp, config.pid_d_delay),
             obs_stats=stats,
             reward_stats=normalize.RunningStats.zeros(1),
             discounted_return=jnp.zeros((num_envs,), jnp.float32),
-            last_episodes=LastEpisodes(nan, nan, nan),
+            last_episodes=LastEpisodes(nan, jnp.full(env.cost_shape, nan), nan),
             key=key,
             update=jnp.int32(0),
             finite=jnp.bool_(True),
@@ -251,7 +266,7 @@ def make_program(
             constraint=jnp.where(estimate.has_estimate, estimate.constraint, jnp.nan),
             lagrange_multiplier=lagrange.value(multiplier),
             rollout_reward=traj.reward.mean(),
-            rollout_cost=traj.cost.mean(),
+            rollout_cost=traj.cost.mean(axis=(0, 1)),
             policy_loss=info.policy_loss,
             value_loss=info.value_loss,
             entropy=info.entropy,
@@ -267,7 +282,7 @@ def make_program(
             return jax.lax.cond(
                 index < num_active,
                 lambda s: update_step(s, hp),
-                lambda s: (s, Metrics.zeros()),
+                lambda s: (s, Metrics.zeros(env.cost_shape)),
                 state,
             )
 

@@ -10,8 +10,13 @@ STYLES = ("table", "bar")
 
 
 def format_range(values: np.ndarray, fmt: str) -> str:
-    """`lo..hi` over members (one value when they agree), '-' when none is finite."""
+    """`lo..hi` over members (one value when they agree), '-' when none is finite.
+
+    Per-constraint values (`[members, num_costs]`) give one range per constraint, ' | '-joined.
+    """
     values = np.asarray(values, np.float64)
+    if values.ndim == 2:
+        return " | ".join(format_range(values[:, i], fmt) for i in range(values.shape[1]))
     if not np.isfinite(values).any():
         return "-"
     lo, hi = np.nanmin(values), np.nanmax(values)

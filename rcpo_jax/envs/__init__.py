@@ -14,6 +14,9 @@ _REGISTRY: dict[str, Any] = {
     "cartpole": "rcpo_jax.envs.cartpole:CartPole",
     "halfcheetah": "rcpo_jax.envs.halfcheetah:HalfCheetah",
     "halfcheetah_velocity": "rcpo_jax.envs.halfcheetah:HalfCheetahVelocity",
+    # Two constraints at once, for several-constraint runs:
+    "cartpole_position_angle": "rcpo_jax.envs.cartpole:CartPolePositionAngle",
+    "halfcheetah_torque_velocity": "rcpo_jax.envs.halfcheetah:HalfCheetahTorqueVelocity",
 }
 
 

@@ -30,8 +30,8 @@ class EpisodeStats:
     episode_length: jax.Array
 
     @classmethod
-    def zeros(cls) -> EpisodeStats:
-        return cls(jnp.float32(0.0), jnp.float32(0.0), jnp.int32(0))
+    def zeros(cls, cost_shape: tuple[int, ...] = ()) -> EpisodeStats:
+        return cls(jnp.float32(0.0), jnp.zeros(cost_shape, jnp.float32), jnp.int32(0))
 
 
 @struct.dataclass
@@ -75,7 +75,15 @@ class Env:
     observation_size: ClassVar[int] = 0
     action_size: ClassVar[int] = 0
     discrete: ClassVar[bool] = False
-    default_cost_limit: ClassVar[float] = 0.0
+    # Several constraints: `transition` returns a cost vector [num_costs] and the default
+    # limit is a tuple of that length; with one, the cost is a scalar.
+    num_costs: ClassVar[int] = 1
+    default_cost_limit: ClassVar[float | tuple[float, ...]] = 0.0
+
+    @property
+    def cost_shape(self) -> tuple[int, ...]:
+        """The shape of one step's cost: () for one constraint, (num_costs,) for several."""
+        return () if self.num_costs == 1 else (self.num_costs,)
 
     def init(self, key: jax.Array) -> tuple[Any, jax.Array]:
         """A fresh env state and its observation."""
@@ -102,18 +110,17 @@ class Env:
         """The first Timestep of an episode."""
         key, init_key = jax.random.split(key)
         env_state, obs = self.init(init_key)
-        zero = jnp.float32(0.0)
         false = jnp.bool_(False)
         return Timestep(
             env_state=env_state,
             obs=obs,
-            reward=zero,
-            cost=zero,
+            reward=jnp.float32(0.0),
+            cost=jnp.zeros(self.cost_shape, jnp.float32),
             terminated=false,
             truncated=false,
             final_obs=obs,
-            episode=EpisodeStats.zeros(),
-            finished=EpisodeStats.zeros(),
+            episode=EpisodeStats.zeros(self.cost_shape),
+            finished=EpisodeStats.zeros(self.cost_shape),
             key=key,
         )
 
@@ -121,7 +128,7 @@ class Env:
         """Advance one step; a finished episode is auto-reset, its totals kept in `finished`."""
         env_state, obs, reward, cost, terminated = self.transition(timestep.env_state, action)
         reward = jnp.asarray(reward, jnp.float32)
-        cost = jnp.asarray(cost, jnp.float32)
+        cost = jnp.asarray(cost, jnp.float32).reshape(self.cost_shape)
         episode = EpisodeStats(
             episode_return=timestep.episode.episode_return + reward,
             episode_cost=timestep.episode.episode_cost + cost,
@@ -139,7 +146,7 @@ class Env:
             terminated=jnp.asarray(terminated, jnp.bool_),
             truncated=truncated,
             final_obs=obs,
-            episode=tree_select(done, EpisodeStats.zeros(), episode),
+            episode=tree_select(done, EpisodeStats.zeros(self.cost_shape), episode),
             finished=episode,
             key=key,
         )

@@ -91,3 +91,19 @@ class CartPole(Env):
             draw.line([cx, cy, *tip], fill=(200, 130, 60), width=6)
             frames.append(img)
         return frames
+
+
+@dataclasses.dataclass(frozen=True)
+class CartPolePositionAngle(CartPole):
+    """CartPole with two constraints: the cart's x-position and the pole angle's magnitude.
+
+    The limits ask for the seed's left-hand cart (mean x <= -2) and a pole that stays
+    within a mean |theta| of 0.05 rad (about 3 degrees; the episode ends at 12).
+    """
+
+    num_costs: ClassVar[int] = 2
+    default_cost_limit: ClassVar[tuple[float, float]] = (-2.0, 0.05)
+
+    def transition(self, env_state: jax.Array, action: jax.Array):
+        state, obs, reward, x, terminated = super().transition(env_state, action)
+        return state, obs, reward, jnp.stack([x, jnp.abs(state[2])]), terminated

@@ -212,3 +212,21 @@ class HalfCheetahVelocity(HalfCheetah):
 
     def cost(self, action: jax.Array, x_velocity: jax.Array) -> jax.Array:
         return (x_velocity > self.velocity_threshold).astype(jnp.float32)
+
+
+@dataclasses.dataclass(frozen=True)
+class HalfCheetahTorqueVelocity(HalfCheetah):
+    """Same physics, two constraints at once: the average torque and the velocity indicator.
+
+    Cost vector `[mean |clipped action|, 1 if forward velocity > 3.2096 m/s]`, default
+    limits (0.25, 0.025): the seed's torque limit and Safety-Gymnasium's velocity limit.
+    """
+
+    velocity_threshold: float = VELOCITY_THRESHOLD
+    num_costs: ClassVar[int] = 2
+    default_cost_limit: ClassVar[tuple[float, float]] = (0.25, 0.025)
+
+    def cost(self, action: jax.Array, x_velocity: jax.Array) -> jax.Array:
+        torque = jnp.mean(jnp.abs(action))
+        fast = (x_velocity > self.velocity_threshold).astype(jnp.float32)
+        return jnp.stack([torque, fast])
