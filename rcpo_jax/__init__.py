@@ -8,6 +8,7 @@ from rcpo_jax import envs
 from rcpo_jax.compiling import enable_compilation_cache
 from rcpo_jax.config import Config, HyperParams
 from rcpo_jax.evaluate import evaluate, make_policy
+from rcpo_jax.lambda_profile import LambdaProfile, profile
 from rcpo_jax.plotting import plot
 from rcpo_jax.policy_io import Policy, load
 from rcpo_jax.program import make_program, make_train
@@ -22,6 +23,7 @@ __all__ = [
     "Config",
     "DivergenceError",
     "HyperParams",
+    "LambdaProfile",
     "Policy",
     "Result",
     "RunOptions",
@@ -35,6 +37,7 @@ __all__ = [
     "make_program",
     "make_train",
     "plot",
+    "profile",
     "render",
     "sweep",
     "train",

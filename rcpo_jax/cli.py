@@ -264,6 +264,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_run_flags(sub.add_parser("train", help="train one agent"), sweep=False)
     _add_run_flags(sub.add_parser("sweep", help="train a vmapped sweep"), sweep=True)
+    p = sub.add_parser(
+        "profile", help="the lambda profile: fixed lambdas and the learned one, return vs cost"
+    )
+    add_config_flags(p)
+    p.add_argument("--lambdas", default="0,0.01,0.1,1,10", help="fixed lambdas, comma-separated")
+    p.add_argument("--seeds", type=int, default=3, help="seeds per lambda")
+    p.add_argument("--no-learned", action="store_true", help="only the fixed lambdas")
+    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--out", required=True, help="PNG path (must not exist)")
+    p.add_argument("--json", default=None, help="also write the numbers to this new JSON file")
     p = sub.add_parser("eval", help="evaluate a saved policy on fresh episodes")
     _add_source_flags(p)
     p.add_argument("--episodes", type=int, default=10)
@@ -327,9 +338,43 @@ def _train(args) -> int:
     return 0
 
 
+def _profile(args) -> int:
+    from rcpo_jax.lambda_profile import profile, write_json
+
+    config = config_from_args(args)
+    try:
+        lambdas = [float(x) for x in args.lambdas.split(",")]
+    except ValueError:
+        raise UsageError(
+            f"--lambdas: expected numbers like 0,0.1,1 (got {args.lambdas!r})"
+        ) from None
+    check_new_path("--out", args.out)
+    check_new_path("--json", args.json)
+    prof = profile(
+        config,
+        lambdas,
+        seeds=args.seeds,
+        learned=not args.no_learned,
+        eval_episodes=args.eval_episodes,
+        progress=False if args.quiet else "table",
+    )
+    rows = prof.means()
+    print(f"{'member':<34} {'n':>3} {'return':>10} {'cost':>10}  meets {prof.cost_limit:g}?")
+    for row in rows:
+        name = f"{row['kind']} lambda={row['lambda']:.4g}"
+        ok = "yes" if row["meets_limit"] else "no"
+        print(f"{name:<34} {row['members']:>3} {row['return']:>10.2f} {row['cost']:>10.4f}  {ok}")
+    print(f"wrote {prof.plot(args.out)}")
+    if args.json:
+        print(f"wrote {write_json(prof, args.json)}")
+    return 0
+
+
 def _dispatch(args) -> int:
     if args.command in ("train", "sweep"):
         return _train(args)
+    if args.command == "profile":
+        return _profile(args)
     if args.command == "eval":
         from rcpo_jax.evaluate import evaluate
 

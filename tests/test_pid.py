@@ -3,6 +3,7 @@ its integral-only case (bitwise, over a run), several constraints, one compile p
 
 import collections
 import dataclasses
+import os
 
 import jax
 import jax.numpy as jnp
@@ -200,3 +201,36 @@ def test_bad_multiplier_fields_are_named(changes, message):
     with pytest.raises(ValueError) as err:
         Config(**changes)
     assert message in str(err.value)
+
+
+def test_lambda_profile_is_one_sweep_of_fixed_and_learned_members(tmp_path):
+    config = SMALL.replace(lagrange_lr=0.05, cost_limit=-1.0)
+    prof = rcpo_jax.profile(config, [0.0, 1.0], seeds=2, eval_episodes=2)
+    assert prof.kinds == ["fixed"] * 4 + ["learned"] * 2
+    assert prof.result.num_members == 6 and prof.result.metrics["episode_return"].shape[0] == 6
+    fixed = prof.result.metrics["lagrange_multiplier"][:4]
+    np.testing.assert_array_equal(fixed[:2], 0.0)
+    np.testing.assert_array_equal(fixed[2:], 1.0)
+    assert np.all(prof.result.metrics["lagrange_multiplier"][4:, -1] > 0)  # learned, moved
+    means = prof.means()
+    assert [m["kind"] for m in means] == ["fixed", "fixed", "learned"]
+    assert all(np.isfinite(m["return"]) and np.isfinite(m["cost"]) for m in means)
+    path = prof.plot(str(tmp_path / "profile.png"))
+    assert os.path.getsize(path) > 10_000
+    with pytest.raises(ValueError, match="env: profile draws one constraint"):
+        rcpo_jax.profile(SMALL.replace(env="cartpole_position_angle"), [0.0])
+    with pytest.raises(ValueError, match="lambdas: must be"):
+        rcpo_jax.profile(SMALL, [-1.0])
+
+
+def test_profile_cli(tmp_path, capsys):
+    from rcpo_jax.cli import main
+
+    out = tmp_path / "p.png"
+    flags = ["--total-timesteps", str(8 * 32 * 4), "--num-envs", "8", "--num-steps", "32"]
+    argv = ["profile", *flags, "--lagrange-lr", "0.05", "--lambdas", "0,1", "--seeds", "1",
+            "--eval-episodes", "1", "--quiet", "--out", str(out),
+            "--json", str(tmp_path / "p.json")]  # fmt: skip
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "fixed lambda=1" in text and "learned" in text and out.exists()
