@@ -240,8 +240,10 @@ def make_program(
         if config.normalize_observations:
             stats = normalize.update(stats, traj.obs)
 
+        # The multiplier itself, not the PID's EMAs: those of a fixed multiplier may turn
+        # non-finite under a non-finite estimate without touching training.
         finite = state.finite & _all_finite(
-            (learner.actor_params, learner.critic_params, info, multiplier)
+            (learner.actor_params, learner.critic_params, info, lagrange.value(multiplier))
         )
         new_state = TrainState(
             learner=learner,

@@ -159,3 +159,22 @@ def test_normalisation_is_a_no_op_when_off():
     result = rcpo_jax.train(TINY.replace(normalize_observations=False, normalize_rewards=False))
     assert float(result.params["obs_stats"].count) == 0.0
     assert float(result.state.reward_stats.count) == 0.0
+
+
+@pytest.mark.timeout(240)
+def test_first_updates_of_ppo_raise_the_reward_above_the_random_policys():
+    """A regression that stops HalfCheetah from learning fails here, in CI, on the CPU."""
+    config = rcpo_jax.Config.preset(
+        "halfcheetah-fast",
+        num_envs=32,
+        num_steps=16,
+        total_timesteps=32 * 16 * 30,
+        update_epochs=4,
+        num_minibatches=4,
+        hidden_sizes=(64, 64),
+        actor_lr=1e-3,
+        critic_lr=1e-3,
+    )
+    reward = rcpo_jax.train(config).metrics["rollout_reward"]
+    first, last = reward[:3].mean(), reward[-3:].mean()
+    assert last > first + LEARNING_MARGIN, (first, last, reward)
