@@ -177,4 +177,6 @@ def test_first_updates_of_ppo_raise_the_reward_above_the_random_policys():
     )
     reward = rcpo_jax.train(config).metrics["rollout_reward"]
     first, last = reward[:3].mean(), reward[-3:].mean()
-    assert last > first + LEARNING_MARGIN, (first, last, reward)
+    # Measured (seed 1): -0.26 over the first three updates, +0.36 over the last three; the
+    # rollout mean of 512 steps moves by about 0.05 between neighbouring updates.
+    assert last > first + 0.2, (first, last, reward)
