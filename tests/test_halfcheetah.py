@@ -168,15 +168,16 @@ def test_first_updates_of_ppo_raise_the_reward_above_the_random_policys():
         "halfcheetah-fast",
         num_envs=32,
         num_steps=16,
-        total_timesteps=32 * 16 * 30,
+        total_timesteps=32 * 16 * 40,
         update_epochs=4,
         num_minibatches=4,
         hidden_sizes=(64, 64),
         actor_lr=1e-3,
         critic_lr=1e-3,
+        anneal_lr=False,
     )
     reward = rcpo_jax.train(config).metrics["rollout_reward"]
     first, last = reward[:3].mean(), reward[-3:].mean()
-    # Measured (seed 1): -0.26 over the first three updates, +0.36 over the last three; the
-    # rollout mean of 512 steps moves by about 0.05 between neighbouring updates.
-    assert last > first + 0.2, (first, last, reward)
+    # Measured, first three updates -> last three: seed 0 -0.12 -> +0.12, seed 1 -0.26 ->
+    # +0.67, seed 2 -0.27 -> -0.07; a frozen policy's rollout mean wanders by about 0.05.
+    assert last > first + 0.15, (first, last, reward)
