@@ -34,7 +34,8 @@ def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
     """(name, command, seconds it needs at least, share of the budget it may use) by priority."""
     py = [sys.executable, "-m"]
     if toy:
-        tiny = ["--set", "total_timesteps=8192", "--set", "num_envs=16"]
+        tiny = ["--set", "total_timesteps=2048", "--set", "num_envs=16", "--set",
+                "update_epochs=1", "--set", "num_minibatches=2"]  # fmt: skip
         return [
             (
                 "seed_figure",

@@ -36,3 +36,21 @@ def test_reproduce_cartpole_writes_json_and_figures(tmp_path):
     assert len(data["curves"]["lagrange_multiplier"]) == 6
     assert os.path.exists(path.replace(".json", ".png"))
     assert os.path.exists(path.replace(".json", "-lambda.png"))
+
+
+@pytest.mark.timeout(600)
+def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
+    cmd = [sys.executable, "-m", "benchmarks.gpu_suite", "--toy", "--out", str(tmp_path),
+           "--budget-seconds", "500"]  # fmt: skip
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=560, env=env, cwd=ROOT)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    summary = json.load(open(tmp_path / "gpu_suite.json"))
+    assert [r["section"] for r in summary["sections"]] == [
+        "seed_figure", "throughput", "compile_time"
+    ]  # fmt: skip
+    assert all(r["status"] == "ok" for r in summary["sections"]), summary
+    assert glob.glob(str(tmp_path / "reproduce_halfcheetah-*.png"))
+    assert glob.glob(str(tmp_path / "throughput-*.json"))
+    assert glob.glob(str(tmp_path / "compile_cache-*.json"))
+    assert len(os.listdir(tmp_path)) <= 8  # what the device returns at most
