@@ -10,7 +10,9 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
   2. throughput: raw MJX, this library at 1/8/32/128 members, Brax PPO at a matched batch,
      CartPole against the PureJaxRL-style peer;
   3. compile_time: the HalfCheetah program's compile time, cold and from the persistent cache;
-  4. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left).
+  4. profile: HalfCheetah's lambda profile (`lambda_profile --preset halfcheetah-fast`: six
+     fixed lambdas and RCPO, 3 seeds, 1M steps each, return against torque);
+  5. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left).
 A section starts only if its estimated minimum fits the budget left; the summary says what
 ran, how long it took and what was skipped. `--toy` shrinks every section to CPU-test size.
 """
@@ -23,6 +25,7 @@ import json
 import os
 import subprocess
 import sys
+import tarfile
 import time
 
 from benchmarks.common import table
@@ -69,12 +72,20 @@ def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
             180,
             0.5,
         ),
-        ("throughput", py + ["benchmarks.throughput", "--out", out], 120, 0.35),
+        ("throughput", py + ["benchmarks.throughput", "--out", out], 120, 0.3),
         (
             "compile_time",
             py + ["benchmarks.compile_cache", "--preset", "halfcheetah-fast", "--out", out],
             60,
-            0.15,
+            0.1,
+        ),
+        (
+            "profile",
+            py + ["benchmarks.lambda_profile", "--preset", "halfcheetah-fast",
+                  "--lambdas", "0", "0.1", "0.3", "1", "3", "10", "--set", "lagrange_lr=0.02",
+                  "--out", out],
+            150,
+            0.4,
         ),
         (
             "learning_fast",
@@ -125,6 +136,15 @@ def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None
         if status != "ok":
             with open(log_path) as log:
                 print(log.read()[-3000:], flush=True)
+    # The device returns at most 8 files: the JSONs, the summary and the log stay files, the
+    # figures (each can be redrawn from its JSON) travel in one archive.
+    figures = sorted(glob.glob(os.path.join(out, "*.png")))
+    if figures:
+        with tarfile.open(os.path.join(out, "gpu_suite-figures.tgz"), "w:gz") as tar:
+            for path in figures:
+                tar.add(path, arcname=os.path.basename(path))
+        for path in figures:
+            os.remove(path)
     summary = {"budget_seconds": budget, "toy": toy, "sections": rows}
     with open(os.path.join(out, "gpu_suite.json"), "w") as f:
         json.dump(summary, f, indent=1)

@@ -52,7 +52,9 @@ PRESETS: dict[str, dict] = {
         cost_limit=-2.0,
     ),
     "halfcheetah-seed": _HALFCHEETAH_SEED,
-    # Same task, many more envs per member, for throughput; tuned so it still learns.
+    # Same task, many more envs per member, for throughput. Not tuned: the usual large-batch
+    # PPO settings (Brax's and CleanRL's MuJoCo defaults). No committed run measures how well
+    # it learns yet: `python -m benchmarks.learning --preset halfcheetah-fast` does.
     "halfcheetah-fast": {
         **_HALFCHEETAH_SEED,
         "num_envs": 256,

@@ -5,6 +5,7 @@ import json
 import os
 import subprocess
 import sys
+import tarfile
 
 import pytest
 
@@ -50,7 +51,8 @@ def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
         "seed_figure", "throughput", "compile_time"
     ]  # fmt: skip
     assert all(r["status"] == "ok" for r in summary["sections"]), summary
-    assert glob.glob(str(tmp_path / "reproduce_halfcheetah-*.png"))
+    with tarfile.open(tmp_path / "gpu_suite-figures.tgz") as tar:
+        assert [n for n in tar.getnames() if n.startswith("reproduce_halfcheetah-")]
     assert glob.glob(str(tmp_path / "throughput-*.json"))
     assert glob.glob(str(tmp_path / "compile_cache-*.json"))
     assert len(os.listdir(tmp_path)) <= 8  # what the device returns at most

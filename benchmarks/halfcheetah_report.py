@@ -1,0 +1,97 @@
+"""The issue's HalfCheetah goals, checked from a `learning --figure` JSON, as markdown.
+
+    python -m benchmarks.halfcheetah_report benchmarks/results/learning-halfcheetah-seed-....json
+
+Per member group (plain PPO seeds, each fixed lambda, RCPO per lr): deterministic evaluation
+return and torque (mean over episodes and members), the training torque over the last 10% of
+training (the mean of the recorded curve points there: the JSON keeps about 200 points of
+each curve, evenly spaced), the final lambda. Then the goals: plain PPO's seed mean >= 5,800
+with every seed >= 4,500; RCPO's last-10% torque in [0.20, 0.27] and its return at least that
+of the best fixed lambda whose evaluation torque meets the limit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from rcpo_jax.config import Config
+from rcpo_jax.plotting import group_labels
+
+
+def report(path: str) -> str:
+    with open(path) as f:
+        data = json.load(f)
+    config = Config.from_dict(data["config"])
+    limit = float(config.effective_cost_limit)
+    axes, rows = data["axes"], data["final"]
+    labels = group_labels(config, axes, len(rows))
+    steps = np.asarray(data["curves"]["timesteps"], np.float64)
+    torque = np.asarray(data["curves"]["rollout_cost"], np.float64)
+    tail = steps >= 0.9 * steps[:, -1:]
+    last10 = np.array([torque[i][tail[i]].mean() for i in range(len(rows))])
+    lines = [
+        f"| member | seeds | return (eval) | torque (eval) | torque, last 10% of training "
+        f"| final lambda | torque <= {limit:g}? |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    groups = {}
+    for label in dict.fromkeys(labels):
+        idx = [i for i, lab in enumerate(labels) if lab == label]
+        ret = np.array([rows[i]["eval_return_mean"] for i in idx])
+        cost = np.array([rows[i]["eval_cost_per_step_mean"] for i in idx])
+        lam = np.array([rows[i]["lambda"] for i in idx])
+        groups[label] = dict(idx=idx, ret=ret, cost=cost, last10=last10[idx], lam=lam)
+        spread = (
+            f" ± {ret.std():.0f}"
+            if len(idx) > 1
+            else f" (± {rows[idx[0]]['eval_return_std']:.0f} over episodes)"
+        )
+        lines.append(
+            f"| {label} | {len(idx)} | {ret.mean():,.0f}{spread} | {cost.mean():.3f} | "
+            f"{last10[idx].mean():.3f} | {lam.mean():.3g} | "
+            f"{'yes' if cost.mean() <= limit else 'no'} |"
+        )
+    ppo = groups.get("fixed lambda=0")
+    out = ["\n".join(lines), ""]
+    if ppo is not None:
+        each = ", ".join(f"{r:,.0f}" for r in ppo["ret"])
+        ok = ppo["ret"].mean() >= 5800 and ppo["ret"].min() >= 4500
+        out.append(
+            f"- plain PPO: seed mean {ppo['ret'].mean():,.0f} (seeds: {each}); goal >= 5,800 "
+            f"with every seed >= 4,500: {'met' if ok else 'missed'}"
+        )
+    fixed_ok = [
+        (g["ret"].mean(), k)
+        for k, g in groups.items()
+        if k.startswith("fixed") and g["cost"].mean() <= limit
+    ]
+    best = max(fixed_ok) if fixed_ok else None
+    for label, g in groups.items():
+        if not label.startswith("RCPO"):
+            continue
+        band = 0.20 <= g["last10"].mean() <= 0.27
+        beats = best is None or g["ret"].mean() >= best[0]
+        vs = (
+            f"best fixed lambda meeting the limit: {best[1]} at {best[0]:,.0f}"
+            if best
+            else "no fixed lambda met the limit"
+        )
+        out.append(
+            f"- {label}: last-10% torque {g['last10'].mean():.3f} (goal [0.20, 0.27]: "
+            f"{'met' if band else 'missed'}); return {g['ret'].mean():,.0f} against the {vs} "
+            f"({'met' if beats else 'missed'})"
+        )
+    return "\n".join(out)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("json")
+    print(report(parser.parse_args().json))
+
+
+if __name__ == "__main__":
+    main()
