@@ -46,13 +46,14 @@ def main() -> None:
     parser.add_argument("policies")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--members", type=int, nargs="+", default=None, help="default: all")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     with open(os.path.join(args.policies, "policy.json")) as f:
         axes = json.load(f)["axes"]
     size = len(next(iter(axes.values())))
     rows, per_episode = [], []
-    for i in range(size):
+    for i in args.members if args.members is not None else range(size):
         policy = rcpo_jax.load(args.policies, member=i)
         ep = episodes(policy, args.episodes, args.seed)
         flipped = ep["upside_down"] > 0.5

@@ -109,8 +109,10 @@ def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[
 
 def combine_axes(zipped: dict[str, list], product: dict[str, list]) -> dict[str, list]:
     """The zipped axes as one axis, crossed with every `--grid` axis (the last fastest)."""
-    from rcpo_jax.runner import grid
+    from rcpo_jax.runner import check_axes, grid
 
+    if zipped:
+        check_axes(Config(), zipped)  # zipped axes of one length, before they are crossed
     if not product:
         return zipped
     if not zipped:
@@ -140,7 +142,7 @@ def summary(result) -> str:
         for i in range(result.num_members)
     ]
     width = max(40, *(len(label) + 1 for label in labels))
-    lines = [f"{'member':<{width}} {'return':>10} {'cost':>10} {'lambda':>10}"]
+    lines = [f"{'member (final values)':<{width}} {'return':>10} {'cost':>10} {'lambda':>10}"]
     for i, label in enumerate(labels):
         lines.append(
             f"{label:<{width}} {_fmt(m['episode_return'][i, -1], '10.2f'):>10} "
@@ -264,14 +266,20 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_run_flags(sub.add_parser("train", help="train one agent"), sweep=False)
     _add_run_flags(sub.add_parser("sweep", help="train a vmapped sweep"), sweep=True)
-    p = sub.add_parser(
-        "profile", help="the lambda profile: fixed lambdas and the learned one, return vs cost"
+    about = (
+        "the lambda profile: every fixed lambda and the config's learned multiplier, --seeds "
+        "seeds each, one sweep, evaluated; plots return against cost with the limit marked"
     )
+    p = sub.add_parser("profile", help=about, description=about)
     add_config_flags(p)
-    p.add_argument("--lambdas", default="0,0.01,0.1,1,10", help="fixed lambdas, comma-separated")
-    p.add_argument("--seeds", type=int, default=3, help="seeds per lambda")
+    p.add_argument(
+        "--lambdas", default="0,0.01,0.1,1,10", help="fixed lambdas, comma-separated (%(default)s)"
+    )
+    p.add_argument("--seeds", type=int, default=3, help="seeds per lambda (%(default)s)")
     p.add_argument("--no-learned", action="store_true", help="only the fixed lambdas")
-    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument(
+        "--eval-episodes", type=int, default=10, help="episodes per member (%(default)s)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--out", required=True, help="PNG path (must not exist)")
     p.add_argument("--json", default=None, help="also write the numbers to this new JSON file")

@@ -30,7 +30,7 @@ class ProgressTable:
         self.stream = stream or sys.stdout
         self.total = total
         who = f"{members} members (min..max)" if members > 1 else "1 member"
-        print(f"training {who}, {total:,} steps each", file=self.stream)
+        print(f"training {who}, {total:,} steps each (whole rollouts)", file=self.stream)
         if initial:
             print(f"resumed at {initial:,} steps", file=self.stream)
         head = f"{'steps':>12} {'%':>4} {'steps/s':>9} {'return':>17} {'cost':>19} {'lambda':>19}"

@@ -201,7 +201,7 @@ def run_members(
     start_update = done
     style = "table" if options.progress is True else options.progress
     meter = (
-        progress_lib.make(style, config.total_timesteps, members, done * config.batch_size)
+        progress_lib.make(style, num_updates * config.batch_size, members, done * config.batch_size)
         if style and done < num_updates
         else None
     )
