@@ -32,7 +32,7 @@ def episodes(policy, num: int, seed: int) -> dict[str, np.ndarray]:
         reset_key, act_key = jax.random.split(key)
         timestep = jax.vmap(env.reset)(jax.random.split(reset_key, num))
         act = acting.acting_policy(apply, params, deterministic=True)
-        flipped = lambda ts: jnp.cos(ts.env_state.qpos[2]) < 0  # noqa: E731
+        flipped = lambda ts: jnp.cos(ts.env_state.qpos[:, 2]) < 0  # noqa: E731  ([B, nq])
         _, traj = acting.unroll(env, act, timestep, act_key, env.max_episode_steps, flipped)
         ret, cost, length = acting.first_episodes(traj)
         return ret, cost / length, traj.record.mean(axis=0)
