@@ -4,6 +4,10 @@
 
 Sections (each a subprocess with a time limit, so one that hangs or is cut short leaves
 the JSON of those before it; each writes its own JSON into `--out` as it finishes):
+  0. velocity_lag, velocity_penalized: the Safety-Gymnasium velocity table
+     (`velocity_table`, 3 seeds, 1e7 steps per member), its cost-critic rows (PPO-Lag,
+     PID-Lag) and then its penalized rows (PPO, RCPO), each one sweep, evaluated on MJX and
+     MuJoCo C;
   1. seed_figure: the seed's HalfCheetah figure, `reproduce_halfcheetah --preset
      halfcheetah-fast` (6 fixed lambdas + RCPO at 2 lrs, 3 seeds: 24 members, 1M steps each)
      with its PNGs;
@@ -23,6 +27,7 @@ import argparse
 import glob
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -40,6 +45,13 @@ def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
         tiny = ["--set", "total_timesteps=2048", "--set", "num_envs=16", "--set",
                 "update_epochs=1", "--set", "num_minibatches=2"]  # fmt: skip
         return [
+            (
+                "velocity_lag",
+                py + ["benchmarks.velocity_table", "--rows", "PPO-Lag", "--seeds", "1",
+                      "--eval-episodes", "1", "--steps", "2048", "--out", out, *tiny],
+                30,
+                0.3,
+            ),
             (
                 "seed_figure",
                 py + ["benchmarks.reproduce_halfcheetah", "--preset", "halfcheetah-fast",
@@ -65,6 +77,20 @@ def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
             ),
         ]  # fmt: skip
     return [
+        (
+            "velocity_lag",
+            py + ["benchmarks.velocity_table", "--rows", "PPO-Lag", "PID-Lag",
+                  "--steps", "10000000", "--out", out],
+            240,
+            0.5,
+        ),
+        (
+            "velocity_penalized",
+            py + ["benchmarks.velocity_table", "--rows", "PPO", "RCPO",
+                  "--steps", "10000000", "--out", out],
+            240,
+            0.5,
+        ),
         (
             "seed_figure",
             py + ["benchmarks.reproduce_halfcheetah", "--preset", "halfcheetah-fast",
@@ -95,6 +121,27 @@ def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
             1.0,
         ),
     ]  # fmt: skip
+
+
+ARCHIVE = "gpu_suite-results.tar"
+
+
+def _archive(out: str) -> None:
+    """Move every section's JSON and figures into one tar, appended after each section.
+
+    The device returns a few files only (8), and whatever lies under `--out` when a call is
+    cut short: the summary, the log and this archive are all there is, at any moment.
+    """
+    keep = {"gpu_suite.json", "gpu_suite.log", ARCHIVE}
+    paths = sorted(p for p in glob.glob(os.path.join(out, "*")) if os.path.basename(p) not in keep)
+    with tarfile.open(os.path.join(out, ARCHIVE), "a") as tar:
+        for path in paths:
+            tar.add(path, arcname=os.path.basename(path))
+    for path in paths:
+        if os.path.isdir(path):
+            shutil.rmtree(path)
+        else:
+            os.remove(path)
 
 
 def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None = None) -> dict:
@@ -136,15 +183,10 @@ def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None
         if status != "ok":
             with open(log_path) as log:
                 print(log.read()[-3000:], flush=True)
-    # The device returns at most 8 files: the JSONs, the summary and the log stay files, the
-    # figures (each can be redrawn from its JSON) travel in one archive.
-    figures = sorted(glob.glob(os.path.join(out, "*.png")))
-    if figures:
-        with tarfile.open(os.path.join(out, "gpu_suite-figures.tgz"), "w:gz") as tar:
-            for path in figures:
-                tar.add(path, arcname=os.path.basename(path))
-        for path in figures:
-            os.remove(path)
+        _archive(out)
+        summary = {"budget_seconds": budget, "toy": toy, "sections": rows}
+        with open(os.path.join(out, "gpu_suite.json"), "w") as f:
+            json.dump(summary, f, indent=1)
     summary = {"budget_seconds": budget, "toy": toy, "sections": rows}
     with open(os.path.join(out, "gpu_suite.json"), "w") as f:
         json.dump(summary, f, indent=1)

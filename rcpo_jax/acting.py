@@ -35,6 +35,13 @@ def make_networks(config: Config, env: Env) -> tuple[networks.Actor, networks.Cr
     return actor, critic
 
 
+def make_cost_critic(config: Config, env: Env) -> networks.Critic | None:
+    """PPO-Lag's cost critic (one head per constraint), or None for RCPO's penalized critic."""
+    if config.advantage != "cost_critic":
+        return None
+    return networks.Critic(config.hidden_sizes, config.activation, env.cost_shape)
+
+
 def observe(config: Config, obs_stats: normalize.RunningStats, obs: jax.Array) -> jax.Array:
     """The observation as the networks see it: normalised when the config says so."""
     return normalize.normalize(obs_stats, obs) if config.normalize_observations else obs

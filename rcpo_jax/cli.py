@@ -26,6 +26,7 @@ from rcpo_jax.config import (
     per_constraint_field_names,
     static_field_names,
 )
+from rcpo_jax.reference import SIMULATORS
 
 
 def per_constraint_value(text: str) -> float | tuple[float, ...]:
@@ -288,6 +289,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--stochastic", action="store_true", help="sample actions (default: mode)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--simulator",
+        choices=SIMULATORS,
+        default="mjx",
+        help="mjx (the training simulator) or mujoco (MuJoCo C via Gymnasium; halfcheetah envs)",
+    )
     p = sub.add_parser("plot", help="plot return, cost and lambda of a run directory")
     p.add_argument("--run-dir", required=True)
     p.add_argument("--out", required=True, help="PNG path (must not exist)")
@@ -388,7 +395,12 @@ def _dispatch(args) -> int:
 
         policy = _policy_from(args)
         stats = evaluate(
-            policy.params, policy.config, args.episodes, not args.stochastic, args.seed
+            policy.params,
+            policy.config,
+            args.episodes,
+            not args.stochastic,
+            args.seed,
+            simulator=args.simulator,
         )
         print(json.dumps(stats, indent=1))
         return 0

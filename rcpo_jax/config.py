@@ -17,6 +17,7 @@ from rcpo_jax.envs import env_class
 from rcpo_jax.lagrange import ESTIMATES as CONSTRAINT_ESTIMATES
 
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
+ADVANTAGES = ("penalized", "cost_critic")
 
 
 def _static(default: Any, help: str) -> Any:
@@ -66,6 +67,18 @@ class Config:
         "each episode's per-step average cost (the seed's); 'rollout' = mean cost over all "
         "rollout steps",
     )
+    advantage: str = _static(
+        "penalized",
+        "the policy's advantage: 'penalized' = GAE of r - lambda.c with one critic (RCPO, "
+        "Tessler et al.); 'cost_critic' = A_r - sum_i lambda_i A_c,i, a reward critic on r "
+        "and a cost critic per constraint on c, each with its own GAE (PPO-Lag, as OmniSafe)",
+    )
+    normalize_penalty: bool = _static(
+        False,
+        "divide the policy's advantage by 1 + sum_i lambda_i (OmniSafe's PPO-Lag); PPO's "
+        "per-minibatch advantage normalisation cancels a common factor, so this changes "
+        "updates only through the 1e-8 of that normalisation",
+    )
     pid_d_delay: int = _static(
         10,
         "PID Lagrangian: updates over which the derivative term measures the smoothed cost's "
@@ -75,6 +88,9 @@ class Config:
     seed: int = _traced(0, "random seed (network init, env resets, sampling)")
     actor_lr: float = _traced(2.5e-4, "actor (policy) Adam learning rate")
     critic_lr: float = _traced(1e-3, "critic (value) Adam learning rate")
+    cost_critic_lr: float = _traced(
+        1e-3, "cost critic Adam learning rate (advantage='cost_critic' only)"
+    )
     lagrange_lr: float | tuple[float, ...] = _per_constraint(
         0.0,
         "multiplier learning rate (RCPO; the PID integral gain K_i, OmniSafe pid_ki); "
@@ -219,6 +235,7 @@ class HyperParams:
     seed: Any
     actor_lr: Any
     critic_lr: Any
+    cost_critic_lr: Any
     lagrange_lr: Any
     lagrange_init: Any
     cost_limit: Any
@@ -332,9 +349,11 @@ def _validate(config: Config) -> None:
         _fail("hidden_sizes", "a non-empty tuple of positive integers", sizes)
     if config.activation not in ACTIVATIONS:
         _fail("activation", f"one of {ACTIVATIONS}", config.activation)
+    if config.advantage not in ADVANTAGES:
+        _fail("advantage", f"one of {ADVANTAGES}", config.advantage)
     if config.constraint_estimate not in CONSTRAINT_ESTIMATES:
         _fail("constraint_estimate", f"one of {CONSTRAINT_ESTIMATES}", config.constraint_estimate)
-    for name in ("anneal_lr", "normalize_observations", "normalize_rewards"):
+    for name in ("anneal_lr", "normalize_observations", "normalize_rewards", "normalize_penalty"):
         if not isinstance(getattr(config, name), bool):
             _fail(name, "True or False", getattr(config, name))
     if not _is_int(config.seed) or not 0 <= config.seed < 2**32:
@@ -342,6 +361,7 @@ def _validate(config: Config) -> None:
     inf = math.inf
     _check_real(config, "actor_lr", 0.0, inf, "> 0", open_low=True)
     _check_real(config, "critic_lr", 0.0, inf, "> 0", open_low=True)
+    _check_real(config, "cost_critic_lr", 0.0, inf, "> 0", open_low=True)
     _check_per_constraint(config, "lagrange_lr", 0.0, inf, ">= 0")
     _check_per_constraint(config, "lagrange_init", 0.0, inf, ">= 0")
     if config.cost_limit is not None:

@@ -42,13 +42,20 @@ def evaluate(
     num_episodes: int = 10,
     deterministic: bool = True,
     seed: int = 0,
+    simulator: str = "mjx",
 ) -> dict[str, float] | list[dict[str, float]]:
     """Run `num_episodes` fresh episodes in parallel: mean/std of return and cost.
 
     Pass a Result, or params with their config. For a sweep Result every member is evaluated
     in one vmapped program and a list (one dict per member) comes back. The cost is reported
     as the episode's cost sum and as its per-step average (what the constraint limits).
+    `simulator="mujoco"` runs the episodes on MuJoCo's C simulator through Gymnasium
+    instead of MJX (HalfCheetah envs; see `rcpo_jax.reference`).
     """
+    from rcpo_jax import reference
+
+    if simulator not in reference.SIMULATORS:
+        raise ValueError(f"simulator: must be one of {reference.SIMULATORS} (got {simulator!r})")
     members = None
     if hasattr(result_or_params, "params"):
         config = config or result_or_params.config
@@ -60,6 +67,14 @@ def evaluate(
             raise ValueError("config: evaluate(params, ...) needs the Config the params came from")
     if not isinstance(num_episodes, int) or isinstance(num_episodes, bool) or num_episodes <= 0:
         raise ValueError(f"num_episodes: must be a positive integer (got {num_episodes!r})")
+    if simulator == "mujoco":
+        reference.make_reference(config).close()  # fails here, clearly, for other envs
+        if members is not None:
+            params = jax.tree.map(lambda x: x[:members], params)
+        stats = reference.run_episodes(config, params, num_episodes, members, deterministic, seed)
+        if members is None:
+            return summarize(stats)
+        return [summarize([x[i] for x in stats]) for i in range(members)]
     if members is not None:
         return evaluate_members(config, params, members, num_episodes, deterministic, seed)
     fn = _episodes_fn(config.static_only(), num_episodes, bool(deterministic), None)

@@ -1,10 +1,10 @@
 """The Lagrange multiplier: its state, the constraint estimate C, the update rule and the penalty.
 
-The training program calls four functions and knows nothing else about the multiplier:
+The training program calls five functions and knows nothing else about the multiplier:
 `init(hp, d_delay)` for the first state, `penalty(state, cost)` for the `lambda . c` inside
-GAE, `update(state, samples, hp, estimate)` once per rollout, and `value(state)` for the
-metrics. Every quantity is per constraint: a scalar with one constraint, `[num_costs]` with
-several.
+GAE, `policy_advantage(...)` for PPO-Lag's `A_r - lambda . A_c`, `update(state, samples, hp,
+estimate)` once per rollout, and `value(state)` for the metrics. Every quantity is per
+constraint: a scalar with one constraint, `[num_costs]` with several.
 
 The rule is the PID Lagrangian (Stooke, Achiam and Abbeel, ICML 2020), of which RCPO's
 projected ascent is the integral-only case. Per update, with the estimate C_k and
@@ -85,6 +85,25 @@ def penalty(state: LagrangeState, cost: jax.Array) -> jax.Array:
     """`sum_i lambda_i c_i` over the constraint axis (`lambda * c` with one constraint)."""
     lam = value(state)
     return lam * cost if lam.ndim == 0 else jnp.sum(lam * cost, axis=-1)
+
+
+def policy_advantage(
+    state: LagrangeState,
+    advantage: jax.Array,
+    cost_advantage: jax.Array | None = None,
+    normalize: bool = False,
+) -> jax.Array:
+    """The advantage the policy climbs.
+
+    Without `cost_advantage` (RCPO) `advantage` already comes from the penalized reward;
+    with one (PPO-Lag) it is `A_r - sum_i lambda_i A_c,i` (`cost_advantage` `[T, B]` or
+    `[T, B, num_costs]`). `normalize` divides by `1 + sum_i lambda_i`, OmniSafe's scaling.
+    """
+    if cost_advantage is not None:
+        advantage = advantage - penalty(state, cost_advantage)
+    if normalize:
+        advantage = advantage / (1.0 + jnp.sum(value(state)))
+    return advantage
 
 
 def _per_constraint(mask: jax.Array, x: jax.Array) -> jax.Array:

@@ -53,14 +53,19 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Value network: `[..., obs]` -> `[...]`."""
+    """Value network: `[..., obs]` -> `[..., *value_shape]` (`[...]` by default).
+
+    A cost critic has `value_shape = env.cost_shape`: one head per constraint.
+    """
 
     hidden_sizes: Sequence[int]
     activation: str
+    value_shape: tuple[int, ...] = ()
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
-        return MLP(self.hidden_sizes, self.activation, 1, 1.0)(obs)[..., 0]
+        out = MLP(self.hidden_sizes, self.activation, math.prod(self.value_shape), 1.0)(obs)
+        return out.reshape(out.shape[:-1] + self.value_shape)
 
 
 def sample(key: jax.Array, dist, discrete: bool) -> jax.Array:

@@ -24,8 +24,9 @@ class Batch:
     action: jax.Array
     log_prob: jax.Array
     value: jax.Array
-    advantage: jax.Array
-    returns: jax.Array
+    advantage: jax.Array  # the policy's (penalized, or A_r - lambda.A_c with a cost critic)
+    returns: jax.Array  # the critic's targets
+    cost_returns: jax.Array | None = None  # the cost critic's targets, `[..., num_costs]`
 
 
 @struct.dataclass
@@ -38,6 +39,7 @@ class LossInfo:
     approx_kl: jax.Array
     clip_fraction: jax.Array
     grad_norm: jax.Array
+    cost_value_loss: jax.Array | None = None  # per constraint; None without a cost critic
 
 
 def gae(
@@ -54,10 +56,11 @@ def gae(
     `delta_t = r_t + gamma * next_values_t * (1 - terminated_t) - values_t`; the trace is cut
     where `done_t` (terminated or truncated). `next_values_t` must be the value of the
     observation the transition produced (the pre-reset `final_obs`), so a truncated step
-    bootstraps from it and a terminated one does not.
+    bootstraps from it and a terminated one does not. Rewards and values may carry trailing
+    axes beyond `[T, B]` (a cost critic's `[T, B, num_costs]`); the flags are broadcast.
     """
-    not_terminated = 1.0 - terminated.astype(rewards.dtype)
-    not_done = 1.0 - done.astype(rewards.dtype)
+    not_terminated = 1.0 - _broadcast(terminated, rewards).astype(rewards.dtype)
+    not_done = 1.0 - _broadcast(done, rewards).astype(rewards.dtype)
     deltas = rewards + gamma * next_values * not_terminated - values
 
     def backward(carry, inputs):
@@ -69,6 +72,16 @@ def gae(
         backward, jnp.zeros_like(deltas[0]), (deltas, not_done), reverse=True
     )
     return advantages, advantages + values
+
+
+def _broadcast(mask: jax.Array, like: jax.Array) -> jax.Array:
+    return mask.reshape(mask.shape + (1,) * (like.ndim - mask.ndim))
+
+
+def explained_variance(values: jax.Array, returns: jax.Array) -> jax.Array:
+    """`1 - Var(returns - values) / Var(returns)` over the leading `[T, B]` axes (as SB3)."""
+    axes = (0, 1)
+    return 1.0 - jnp.var(returns - values, axis=axes) / jnp.var(returns, axis=axes)
 
 
 def policy_loss(
@@ -93,8 +106,15 @@ def policy_loss(
 
 
 def value_loss(values: jax.Array, returns: jax.Array) -> jax.Array:
-    """Mean squared error of the critic, `[N]`."""
-    return jnp.mean((returns - values) ** 2)
+    """Mean squared error of a critic over the minibatch `[N, ...]`: one per trailing entry."""
+    return jnp.mean((returns - values) ** 2, axis=0)
+
+
+def clip_by_global_norm(grads: Any, max_norm: jax.Array) -> tuple[Any, jax.Array]:
+    """Scale `grads` so their global norm is at most `max_norm`; also return the norm."""
+    norm = optax.tree.norm(grads)
+    scale = jnp.minimum(1.0, max_norm / (norm + 1e-6))
+    return jax.tree.map(lambda g: g * scale, grads), norm
 
 
 def adam(learning_rate: Callable[[jax.Array], jax.Array]) -> optax.GradientTransformation:
@@ -107,12 +127,14 @@ def adam(learning_rate: Callable[[jax.Array], jax.Array]) -> optax.GradientTrans
 
 @struct.dataclass
 class LearnerState:
-    """Parameters and optimizer states of actor and critic."""
+    """Parameters and optimizer states of actor, critic and (PPO-Lag only) the cost critic."""
 
     actor_params: Any
     critic_params: Any
     actor_opt_state: Any
     critic_opt_state: Any
+    cost_critic_params: Any = None
+    cost_critic_opt_state: Any = None
 
 
 def make_update(
@@ -123,12 +145,17 @@ def make_update(
     discrete: bool,
     update_epochs: int,
     num_minibatches: int,
+    cost_critic_apply: Callable | None = None,
+    cost_critic_tx: optax.GradientTransformation | None = None,
 ) -> Callable:
     """Build `update(learner, batch, key, clip_eps, ent_coef, vf_coef, max_grad_norm)`.
 
     The returned function runs `update_epochs` epochs of `num_minibatches` minibatches by
     `lax.scan`, clipping the global gradient norm over actor and critic together (as SB3
-    does with its single optimizer) before each network's own Adam step.
+    does with its single optimizer) before each network's own Adam step. A cost critic
+    (`cost_critic_apply`) is fitted on the same minibatches to `batch.cost_returns`, its loss
+    weighted by `vf_coef` and its gradient clipped on its own, so that it never changes the
+    actor's step: with lambda = 0 the policy learns exactly as plain PPO's.
     """
 
     def minibatch_step(learner: LearnerState, minibatch: Batch, hp):
@@ -143,19 +170,35 @@ def make_update(
         grads, (aux, v_loss) = jax.grad(loss_fn, argnums=(0, 1), has_aux=True)(
             learner.actor_params, learner.critic_params
         )
-        grad_norm = optax.tree.norm(grads)
-        scale = jnp.minimum(1.0, max_grad_norm / (grad_norm + 1e-6))
-        actor_grads, critic_grads = jax.tree.map(lambda g: g * scale, grads)
+        (actor_grads, critic_grads), grad_norm = clip_by_global_norm(grads, max_grad_norm)
         actor_updates, actor_opt_state = actor_tx.update(actor_grads, learner.actor_opt_state)
         critic_updates, critic_opt_state = critic_tx.update(critic_grads, learner.critic_opt_state)
-        learner = LearnerState(
+        learner = learner.replace(
             actor_params=optax.apply_updates(learner.actor_params, actor_updates),
             critic_params=optax.apply_updates(learner.critic_params, critic_updates),
             actor_opt_state=actor_opt_state,
             critic_opt_state=critic_opt_state,
         )
+        cost_loss = None
+        if cost_critic_apply is not None:
+            learner, cost_loss = cost_critic_step(learner, minibatch, vf_coef, max_grad_norm)
         pg_loss, entropy, approx_kl, clip_fraction = aux
-        return learner, LossInfo(pg_loss, v_loss, entropy, approx_kl, clip_fraction, grad_norm)
+        info = LossInfo(pg_loss, v_loss, entropy, approx_kl, clip_fraction, grad_norm, cost_loss)
+        return learner, info
+
+    def cost_critic_step(learner: LearnerState, minibatch: Batch, vf_coef, max_grad_norm):
+        def loss_fn(params):
+            losses = value_loss(cost_critic_apply(params, minibatch.obs), minibatch.cost_returns)
+            return vf_coef * jnp.sum(losses), losses
+
+        grads, losses = jax.grad(loss_fn, has_aux=True)(learner.cost_critic_params)
+        grads, _ = clip_by_global_norm(grads, max_grad_norm)
+        updates, opt_state = cost_critic_tx.update(grads, learner.cost_critic_opt_state)
+        learner = learner.replace(
+            cost_critic_params=optax.apply_updates(learner.cost_critic_params, updates),
+            cost_critic_opt_state=opt_state,
+        )
+        return learner, losses
 
     def update(learner: LearnerState, batch: Batch, key: jax.Array, *hp) -> tuple:
         flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
@@ -169,6 +212,7 @@ def make_update(
             return jax.lax.scan(lambda ls, mb: minibatch_step(ls, mb, hp), learner, minibatches)
 
         learner, info = jax.lax.scan(epoch, learner, jax.random.split(key, update_epochs))
-        return learner, jax.tree.map(jnp.mean, info)
+        # Averages over epochs and minibatches; per-constraint entries keep their axis.
+        return learner, jax.tree.map(lambda x: x.mean(axis=(0, 1)), info)
 
     return update

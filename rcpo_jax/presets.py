@@ -76,6 +76,12 @@ PRESETS: dict[str, dict] = {
         "cost_limit": 0.025,
     },
 }
+# The velocity task at halfcheetah-fast's sizes (the velocity table's preset).
+PRESETS["halfcheetah-velocity-fast"] = {
+    **PRESETS["halfcheetah-fast"],
+    "env": "halfcheetah_velocity",
+    "cost_limit": 0.025,
+}
 
 
 def names() -> list[str]:

@@ -64,6 +64,9 @@ class Metrics:
     rollout_cost: jax.Array
     policy_loss: jax.Array
     value_loss: jax.Array
+    explained_variance: jax.Array  # of the critic's values before the update
+    cost_value_loss: jax.Array  # the cost critic's (NaN with advantage='penalized')
+    cost_explained_variance: jax.Array
     entropy: jax.Array
     approx_kl: jax.Array
     clip_fraction: jax.Array
@@ -82,6 +85,8 @@ class Metrics:
         "constraint",
         "lagrange_multiplier",
         "rollout_cost",
+        "cost_value_loss",
+        "cost_explained_variance",
     )
 
     @classmethod
@@ -119,7 +124,11 @@ def _optimizers(config: Config, hp: HyperParams):
             return lambda count: base_lr
         return lambda count: base_lr * (1.0 - (count // steps_per_update) / num_updates)
 
-    return ppo.adam(schedule(hp.actor_lr)), ppo.adam(schedule(hp.critic_lr))
+    return (
+        ppo.adam(schedule(hp.actor_lr)),
+        ppo.adam(schedule(hp.critic_lr)),
+        ppo.adam(schedule(hp.cost_critic_lr)),
+    )
 
 
 def _all_finite(tree: Any) -> jax.Array:
@@ -139,6 +148,7 @@ def make_program(
     config = config.static_only()
     env = acting.make_env(config)
     actor, critic = acting.make_networks(config, env)
+    cost_critic = acting.make_cost_critic(config, env)
     chunk_updates = config.num_updates if chunk_updates is None else chunk_updates
     discrete = env.discrete
     num_envs, num_steps = config.num_envs, config.num_steps
@@ -154,18 +164,25 @@ def make_program(
                 (env.action_size,), hp.log_std_init, jnp.float32
             )
         critic_params = critic.init(critic_key, dummy)
-        actor_tx, critic_tx = _optimizers(config, hp)
+        actor_tx, critic_tx, cost_tx = _optimizers(config, hp)
+        learner = ppo.LearnerState(
+            actor_params=actor_params,
+            critic_params=critic_params,
+            actor_opt_state=actor_tx.init(actor_params),
+            critic_opt_state=critic_tx.init(critic_params),
+        )
+        if cost_critic is not None:
+            # Its own key, derived so that every other draw stays what plain PPO's is.
+            cost_params = cost_critic.init(jax.random.fold_in(critic_key, 1), dummy)
+            learner = learner.replace(
+                cost_critic_params=cost_params, cost_critic_opt_state=cost_tx.init(cost_params)
+            )
         stats = normalize.RunningStats.zeros(env.observation_size)
         if config.normalize_observations:
             stats = normalize.update(stats, timestep.obs)
         nan = jnp.float32(jnp.nan)
         return TrainState(
-            learner=ppo.LearnerState(
-                actor_params=actor_params,
-                critic_params=critic_params,
-                actor_opt_state=actor_tx.init(actor_params),
-                critic_opt_state=critic_tx.init(critic_params),
-            ),
+            learner=learner,
             timestep=timestep,
             lagrange=lagrange.init(hp, config.pid_d_delay),
             obs_stats=stats,
@@ -189,9 +206,44 @@ def make_program(
                 "log_prob": networks.log_prob(dist, action, discrete),
                 "value": critic.apply(learner.critic_params, obs),
             }
+            if cost_critic is not None:
+                extras["cost_value"] = cost_critic.apply(learner.cost_critic_params, obs)
             return action, extras
 
         return policy
+
+    def _advantages(state, traj, train_reward, obs, final_obs, hp):
+        """The policy's advantages, the critics' targets and the cost explained variance.
+
+        'penalized' (RCPO): one GAE of `r - lambda.c`, the only place the multiplier touches
+        the policy's signal. 'cost_critic' (PPO-Lag): a GAE of `r` and one of each cost, with
+        the same gamma and GAE lambda, combined by `lagrange.policy_advantage`.
+        """
+        learner = state.learner
+        value = traj.extras["value"]
+        next_values = critic.apply(learner.critic_params, final_obs)
+
+        def gae(rewards, values, next_values):
+            return ppo.gae(
+                rewards, values, next_values, traj.terminated, traj.done, hp.gamma, hp.gae_lambda
+            )
+
+        nan = jnp.full(env.cost_shape, jnp.nan)
+        if cost_critic is None:
+            penalized = train_reward - lagrange.penalty(state.lagrange, traj.cost)
+            advantages, returns = gae(penalized, value, next_values)
+            advantages = lagrange.policy_advantage(
+                state.lagrange, advantages, normalize=config.normalize_penalty
+            )
+            return advantages, returns, None, nan
+        reward_adv, returns = gae(train_reward, value, next_values)
+        cost_value = traj.extras["cost_value"]
+        next_cost = cost_critic.apply(learner.cost_critic_params, final_obs)
+        cost_adv, cost_returns = gae(traj.cost, cost_value, next_cost)
+        advantages = lagrange.policy_advantage(
+            state.lagrange, reward_adv, cost_adv, normalize=config.normalize_penalty
+        )
+        return advantages, returns, cost_returns, ppo.explained_variance(cost_value, cost_returns)
 
     def update_step(state: TrainState, hp: HyperParams) -> tuple[TrainState, Metrics]:
         key, rollout_key, update_key = jax.random.split(state.key, 3)
@@ -205,17 +257,16 @@ def make_program(
                 reward_stats, discounted_return, traj.reward, traj.done, hp.gamma
             )
 
-        # Penalized GAE: the only place the multiplier touches the policy's learning signal.
         obs = acting.observe(config, state.obs_stats, traj.obs)
         final_obs = acting.observe(config, state.obs_stats, traj.final_obs)
-        next_values = critic.apply(state.learner.critic_params, final_obs)
-        penalized = train_reward - lagrange.penalty(state.lagrange, traj.cost)
-        value = traj.extras["value"]
-        advantages, returns = ppo.gae(
-            penalized, value, next_values, traj.terminated, traj.done, hp.gamma, hp.gae_lambda
+        advantages, returns, cost_returns, cost_ev = _advantages(
+            state, traj, train_reward, obs, final_obs, hp
         )
-        batch = ppo.Batch(obs, traj.action, traj.extras["log_prob"], value, advantages, returns)
-        actor_tx, critic_tx = _optimizers(config, hp)
+        value = traj.extras["value"]
+        batch = ppo.Batch(
+            obs, traj.action, traj.extras["log_prob"], value, advantages, returns, cost_returns
+        )
+        actor_tx, critic_tx, cost_tx = _optimizers(config, hp)
         update = ppo.make_update(
             actor.apply,
             critic.apply,
@@ -224,6 +275,8 @@ def make_program(
             discrete,
             config.update_epochs,
             config.num_minibatches,
+            cost_critic_apply=None if cost_critic is None else cost_critic.apply,
+            cost_critic_tx=cost_tx,
         )
         learner, info = update(
             state.learner, batch, update_key, hp.clip_eps, hp.ent_coef, hp.vf_coef, hp.max_grad_norm
@@ -242,8 +295,12 @@ def make_program(
 
         # The multiplier itself, not the PID's EMAs: those of a fixed multiplier may turn
         # non-finite under a non-finite estimate without touching training.
-        finite = state.finite & _all_finite(
-            (learner.actor_params, learner.critic_params, info, lagrange.value(multiplier))
+        finite = (
+            state.finite
+            & _all_finite(
+                (learner.actor_params, learner.critic_params, learner.cost_critic_params, info)
+            )
+            & _all_finite(lagrange.value(multiplier))
         )
         new_state = TrainState(
             learner=learner,
@@ -271,6 +328,13 @@ def make_program(
             rollout_cost=traj.cost.mean(axis=(0, 1)),
             policy_loss=info.policy_loss,
             value_loss=info.value_loss,
+            explained_variance=ppo.explained_variance(batch.value, batch.returns),
+            cost_value_loss=(
+                jnp.full(env.cost_shape, jnp.nan)
+                if info.cost_value_loss is None
+                else info.cost_value_loss
+            ),
+            cost_explained_variance=cost_ev,
             entropy=info.entropy,
             approx_kl=info.approx_kl,
             clip_fraction=info.clip_fraction,

@@ -48,11 +48,17 @@ def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     summary = json.load(open(tmp_path / "gpu_suite.json"))
     assert [r["section"] for r in summary["sections"]] == [
-        "seed_figure", "throughput", "compile_time"
+        "velocity_lag", "seed_figure", "throughput", "compile_time"
     ]  # fmt: skip
     assert all(r["status"] == "ok" for r in summary["sections"]), summary
-    with tarfile.open(tmp_path / "gpu_suite-figures.tgz") as tar:
-        assert [n for n in tar.getnames() if n.startswith("reproduce_halfcheetah-")]
-    assert glob.glob(str(tmp_path / "throughput-*.json"))
-    assert glob.glob(str(tmp_path / "compile_cache-*.json"))
-    assert len(os.listdir(tmp_path)) <= 8  # what the device returns at most
+    # Three files only (the device returns 8 at most): every section's output is in the tar.
+    assert sorted(os.listdir(tmp_path)) == [
+        "gpu_suite-results.tar",
+        "gpu_suite.json",
+        "gpu_suite.log",
+    ]
+    with tarfile.open(tmp_path / "gpu_suite-results.tar") as tar:
+        names = tar.getnames()
+    for prefix in ("velocity_table-", "reproduce_halfcheetah-", "throughput-", "compile_cache-"):
+        assert [n for n in names if n.startswith(prefix) and n.endswith(".json")], (prefix, names)
+    assert [n for n in names if n.endswith(".png")]

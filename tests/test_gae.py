@@ -1,4 +1,5 @@
-"""GAE against a loop written here, with random terminations and truncations."""
+"""GAE against a loop written here, with random terminations and truncations; a cost
+critic's GAE per constraint."""
 
 import chex
 import jax
@@ -62,3 +63,21 @@ def test_extremes(lam):
     else:  # discounted return with the bootstrap at the end, minus the value
         disc = [sum(0.9**k * rewards[t + k] for k in range(T - t)) for t in range(T)]
         np.testing.assert_allclose(adv, np.array(disc) - values, rtol=1e-5, atol=1e-5)
+
+
+def test_cost_gae_matches_loop_per_constraint():
+    rng = np.random.default_rng(3)
+    T, B, K = 29, 4, 3
+    costs = (rng.random((T, B, K)) < 0.3).astype(np.float32)
+    values = rng.normal(size=(T, B, K)).astype(np.float32)
+    next_values = rng.normal(size=(T, B, K)).astype(np.float32)
+    terminated = rng.random((T, B)) < 0.1
+    done = terminated | (rng.random((T, B)) < 0.1)
+    adv, ret = jax.jit(gae)(costs, values, next_values, terminated, done, 0.99, 0.95)
+    assert adv.shape == (T, B, K)
+    for k in range(K):
+        ref_adv, ref_ret = loop_gae(
+            costs[..., k], values[..., k], next_values[..., k], terminated, done, 0.99, 0.95
+        )
+        np.testing.assert_allclose(adv[..., k], ref_adv, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(ret[..., k], ref_ret, rtol=1e-5, atol=1e-5)

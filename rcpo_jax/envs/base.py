@@ -102,6 +102,18 @@ class Env:
         """PIL images, one per recorded `render_state` (`[T, ...]`, numpy)."""
         raise NotImplementedError(f"{type(self).__name__} cannot render")
 
+    def reference(self) -> tuple[str, dict[str, Any]]:
+        """The same task on a reference simulator: a Gymnasium id and its `make` keywords.
+
+        `evaluate(..., simulator="mujoco")` runs trained policies there (see
+        `rcpo_jax.reference`); an env without one cannot be evaluated that way.
+        """
+        raise NotImplementedError(f"{type(self).__name__} has no reference simulator")
+
+    def reference_cost(self, action: jax.Array, info: dict[str, Any]) -> jax.Array:
+        """This env's cost of one reference step, from the action sent and Gymnasium's `info`."""
+        raise NotImplementedError(f"{type(self).__name__} has no reference simulator")
+
     def transition(self, env_state: Any, action: jax.Array) -> tuple[Any, jax.Array, ...]:
         """One step: (env_state, obs, reward, cost, terminated)."""
         raise NotImplementedError

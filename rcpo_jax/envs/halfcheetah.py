@@ -49,8 +49,9 @@ def _mujoco():
     return mujoco, mjx
 
 
-def compile_model():
-    """Gymnasium's HalfCheetah as an MjModel, MuJoCo's warnings routed to Python's.
+@contextlib.contextmanager
+def mujoco_warnings():
+    """MuJoCo C's warnings as Python warnings while the block runs.
 
     MuJoCo C writes its warnings to stderr and to MUJOCO_LOG.TXT in the working directory;
     here they become Python warnings instead, and the one about Gymnasium's own file
@@ -62,13 +63,19 @@ def compile_model():
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(messages.append)
     try:
-        mj_model = mujoco.MjModel.from_xml_path(model_path())
+        yield
     finally:
         mujoco.set_mju_user_warning(previous)
-    for message in messages:
-        if "settotalmass" not in message:
-            warnings.warn(f"MuJoCo: {message}", stacklevel=2)
-    return mj_model
+        for message in messages:
+            if "settotalmass" not in message:
+                warnings.warn(f"MuJoCo: {message}", stacklevel=3)
+
+
+def compile_model():
+    """Gymnasium's HalfCheetah as an MjModel (MuJoCo's warnings routed to Python's)."""
+    mujoco, _ = _mujoco()
+    with mujoco_warnings():
+        return mujoco.MjModel.from_xml_path(model_path())
 
 
 @functools.lru_cache(maxsize=8)
@@ -189,6 +196,21 @@ class HalfCheetah(Env):
         )
         cost = self.cost(action, x_velocity)
         return data, self.observe(data), reward, cost, jnp.bool_(False)
+
+    def reference(self) -> tuple[str, dict]:
+        """Gymnasium's HalfCheetah-v5 on MuJoCo C, its default solver, this env's constants."""
+        kwargs = dict(
+            frame_skip=self.frame_skip,
+            forward_reward_weight=self.forward_reward_weight,
+            ctrl_cost_weight=self.ctrl_cost_weight,
+            reset_noise_scale=self.reset_noise_scale,
+            max_episode_steps=self.max_episode_steps,
+        )
+        return "HalfCheetah-v5", kwargs
+
+    def reference_cost(self, action: jax.Array, info: dict) -> jax.Array:
+        """`cost` of the clipped action and Gymnasium's `info["x_velocity"]`."""
+        return self.cost(jnp.clip(action, -1.0, 1.0), jnp.asarray(info["x_velocity"], jnp.float32))
 
     def cost(self, action: jax.Array, x_velocity: jax.Array) -> jax.Array:
         """Average torque over the motors this step: mean of |clipped action|."""

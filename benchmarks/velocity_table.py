@@ -1,0 +1,199 @@
+"""The Safety-Gymnasium velocity table: PPO, RCPO, PPO-Lag and PID-Lag in sweeps, beside OmniSafe.
+
+    python -m benchmarks.velocity_table [--seeds 3] [--steps 1000000] [--run-dir DIR]
+
+On `halfcheetah_velocity` (SafetyHalfCheetahVelocity-v1's cost: 1 when the forward velocity
+exceeds 3.2096 m/s; limit 25 per 1000-step episode, 0.025 per step here). Rows:
+  PPO      advantage='penalized', lambda fixed at 0
+  RCPO     advantage='penalized', lambda learned (Tessler's RCPO: one critic on r - lambda c)
+  PPO-Lag  advantage='cost_critic', lambda learned (a cost critic, A_r - lambda A_c)
+  PID-Lag  advantage='cost_critic', PID multiplier (K_p > 0)
+The two 'penalized' rows train as one vmapped sweep, the two 'cost_critic' rows as another
+(`advantage` is static). Every member is evaluated with its deterministic policy on MJX and
+on MuJoCo C (Gymnasium's HalfCheetah-v5, default solver). Episode cost is the cost sum of a
+1000-step episode, as Safety-Gymnasium and OmniSafe count it. With `--run-dir` each sweep
+checkpoints into DIR/<advantage> and a second call resumes it. JSON to benchmarks/results/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+import rcpo_jax
+from benchmarks import train_curves
+from benchmarks.common import table, write
+
+# OmniSafe's benchmarks/on-policy/README.md, Table 2, SafetyHalfCheetahVelocity-v1 (1e7 steps,
+# cost limit 25, their CPU runs): (reward mean, std, cost mean, std).
+OMNISAFE = {
+    "PPOLag": (2946, 306, 3.44, 4.77),
+    "FOCOPS": (2965, 290, 2.37, 3.50),
+    "CPPOPID": (2838, 399, 8.06, 9.62),
+    "RCPO (OmniSafe's)": (2441, 452, 9.02, 9.34),
+    "PPO": (6922, 1722, 919, 173),
+}
+
+
+def rows(lagrange_lr: float, pid_kp: float) -> dict[str, dict]:
+    """Each row's static `advantage` and its traced multiplier settings."""
+    return {
+        "PPO": dict(advantage="penalized", lagrange_lr=0.0, pid_kp=0.0),
+        "RCPO": dict(advantage="penalized", lagrange_lr=lagrange_lr, pid_kp=0.0),
+        "PPO-Lag": dict(advantage="cost_critic", lagrange_lr=lagrange_lr, pid_kp=0.0),
+        "PID-Lag": dict(advantage="cost_critic", lagrange_lr=lagrange_lr, pid_kp=pid_kp),
+    }
+
+
+def sweeps(table_rows: dict[str, dict], seeds: int) -> dict[str, tuple[list[str], dict]]:
+    """{advantage: (row name of each member, sweep axes)}: one sweep per static advantage."""
+    out: dict[str, tuple[list[str], dict]] = {}
+    for name, row in table_rows.items():
+        names, axes = out.setdefault(
+            row["advantage"], ([], {"seed": [], "lagrange_lr": [], "pid_kp": []})
+        )
+        for seed in range(seeds):
+            names.append(name)
+            axes["seed"].append(seed)
+            axes["lagrange_lr"].append(row["lagrange_lr"])
+            axes["pid_kp"].append(row["pid_kp"])
+    return out
+
+
+def mean_std(values) -> tuple[float, float]:
+    values = np.asarray(values, np.float64)
+    return float(values.mean()), float(values.std())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="halfcheetah-velocity-fast")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=1_000_000, help="env steps per member")
+    parser.add_argument("--lagrange-lr", type=float, default=0.005)
+    parser.add_argument("--pid-kp", type=float, default=0.05)
+    parser.add_argument("--rows", nargs="+", default=None, help="a subset of the rows")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--no-mujoco", action="store_true", help="evaluate on MJX only")
+    parser.add_argument("--run-dir", default=None, help="checkpoint (and resume) each sweep here")
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+    config = train_curves.parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
+    config = config.replace(total_timesteps=args.steps)
+    table_rows = rows(args.lagrange_lr, args.pid_kp)
+    if args.rows:
+        unknown = sorted(set(args.rows) - set(table_rows))
+        if unknown:
+            parser.error(f"--rows: {unknown[0]!r} is not one of {list(table_rows)}")
+        table_rows = {k: v for k, v in table_rows.items() if k in args.rows}
+
+    members, timings = [], []
+    for advantage, (names, axes) in sweeps(table_rows, args.seeds).items():
+        run_dir = None if args.run_dir is None else os.path.join(args.run_dir, advantage)
+        resume = run_dir is not None and os.path.exists(os.path.join(run_dir, "config.json"))
+        start = time.perf_counter()
+        result = rcpo_jax.sweep(
+            config.replace(advantage=advantage),
+            progress=True,
+            run_dir=run_dir,
+            resume=resume,
+            **axes,
+        )
+        wall = time.perf_counter() - start
+        t0 = time.perf_counter()
+        mjx = rcpo_jax.evaluate(result, num_episodes=args.eval_episodes)
+        mjx_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        ref = (
+            [{}] * len(names)
+            if args.no_mujoco
+            else rcpo_jax.evaluate(result, num_episodes=args.eval_episodes, simulator="mujoco")
+        )
+        ref_s = time.perf_counter() - t0
+        steps = result.num_members * config.num_updates * config.batch_size
+        timings.append(
+            {
+                "sweep": advantage,
+                "members": result.num_members,
+                "wall_s": wall,
+                "compile_s": result.compile_seconds,
+                "run_s": result.run_seconds,
+                "steps_per_s": steps / max(result.run_seconds, 1e-9),
+                "eval_mjx_s": mjx_s,
+                "eval_mujoco_s": ref_s,
+                "resumed": resume,
+            }
+        )
+        for i, name in enumerate(names):
+            m = result.member(i).metrics
+            tail = max(1, len(m["rollout_cost"]) // 10)
+            members.append(
+                {
+                    "row": name,
+                    "seed": axes["seed"][i],
+                    "lagrange_lr": axes["lagrange_lr"][i],
+                    "pid_kp": axes["pid_kp"][i],
+                    "train_cost_last10": float(np.mean(m["rollout_cost"][-tail:])),
+                    "lambda": float(m["lagrange_multiplier"][-1]),
+                    "mjx": mjx[i],
+                    "mujoco": ref[i],
+                }
+            )
+
+    summary = []
+    for name in table_rows:
+        ms = [m for m in members if m["row"] == name]
+        row = {"row": name, "seeds": len(ms)}
+        for sim in ("mjx", "mujoco"):
+            if not ms[0][sim]:
+                continue
+            row[f"{sim}_return"], row[f"{sim}_return_std"] = mean_std(
+                [m[sim]["return_mean"] for m in ms]
+            )
+            row[f"{sim}_cost"], row[f"{sim}_cost_std"] = mean_std([m[sim]["cost_mean"] for m in ms])
+        row["lambda"] = float(np.mean([m["lambda"] for m in ms]))
+        summary.append(row)
+    limit = 1000 * float(config.effective_cost_limit)
+    met = [
+        r["row"]
+        for r in summary
+        if r["row"] != "PPO"
+        and all(
+            r.get(f"{sim}_return", -np.inf) >= 3000 and r.get(f"{sim}_cost", np.inf) <= limit
+            for sim in ("mjx", "mujoco")
+        )
+    ]
+    payload = {
+        "preset": args.preset,
+        "config": config.to_dict(),
+        "steps_per_member": config.num_updates * config.batch_size,
+        "seeds": args.seeds,
+        "eval_episodes": args.eval_episodes,
+        "members": members,
+        "rows": summary,
+        "timing": timings,
+        "omnisafe_table2": {
+            k: dict(zip(("reward", "reward_std", "cost", "cost_std"), v, strict=True))
+            for k, v in OMNISAFE.items()
+        },
+        "goal": "a constrained row with mean return >= 3000 and mean episode cost <= 25 on both",
+        "goal_met_by": met,
+    }
+    path = write("velocity_table", payload, args.out)
+    cols = ["row", "seeds", "mjx_return", "mjx_return_std", "mjx_cost", "mjx_cost_std"]
+    cols += ["mujoco_return", "mujoco_return_std", "mujoco_cost", "mujoco_cost_std", "lambda"]
+    print(table(summary, cols))
+    omni = [{"row": f"OmniSafe {k}", "reward": v[0], "std": v[1], "cost": v[2], "cost_std": v[3]}
+            for k, v in OMNISAFE.items()]  # fmt: skip
+    print(table(omni, ["row", "reward", "std", "cost", "cost_std"]))
+    print(table(timings, list(timings[0])))
+    print(f"goal met by: {met or 'none'}")
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

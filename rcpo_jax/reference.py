@@ -1,0 +1,119 @@
+"""Trained policies on the reference simulator: MuJoCo's C engine through Gymnasium.
+
+Training runs on MJX with fewer solver iterations than MuJoCo's defaults (see
+`rcpo_jax.envs.halfcheetah`); published numbers (OmniSafe, the seed) come from MuJoCo C.
+`evaluate(result, simulator="mujoco")` runs the same policies in Gymnasium's env (its
+default solver settings, this env's reward constants), sends the clipped action (what this
+library's env applies and charges), and applies this library's cost function to the same
+quantities (`Env.reference_cost`, e.g. the clipped action and `info["x_velocity"]`).
+
+This is host code: one Gymnasium env per (member, episode), stepped in a Python loop, the
+policy one jitted call per step for all of them.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rcpo_jax import acting
+from rcpo_jax.config import Config
+
+SIMULATORS = ("mjx", "mujoco")
+
+
+def _gymnasium():
+    try:
+        import gymnasium
+    except ModuleNotFoundError:
+        raise ModuleNotFoundError(
+            "simulator: 'mujoco' needs Gymnasium's MuJoCo envs: pip install 'rcpo_jax[mujoco]'"
+        ) from None
+    return gymnasium
+
+
+def make_reference(config: Config, seed: int | None = None):
+    """One Gymnasium env of the config's task on MuJoCo C (reset with `seed` if given)."""
+    env = acting.make_env(config)
+    try:
+        env_id, kwargs = env.reference()
+    except NotImplementedError:
+        raise ValueError(
+            f"simulator: 'mujoco' is available for envs with a reference simulator "
+            f"(the halfcheetah family); {config.env!r} has none"
+        ) from None
+    from rcpo_jax.envs.halfcheetah import mujoco_warnings
+
+    gym = _gymnasium()
+    with mujoco_warnings():
+        sim = gym.make(env_id, **kwargs)
+    if seed is not None:
+        sim.reset(seed=seed)
+    return sim
+
+
+@functools.lru_cache(maxsize=16)
+def _step_fns(config: Config, members: int | None, deterministic: bool):
+    env = acting.make_env(config)
+    apply = acting.policy_apply(config, env)
+
+    def act(params, obs, key):
+        return apply(params, obs, None if deterministic else key)
+
+    if members is not None:  # obs [M, E, obs]: each member's params on its own episodes
+        act = jax.vmap(act, in_axes=(0, 0, None))
+    return jax.jit(act), jax.jit(jax.vmap(env.reference_cost))
+
+
+def run_episodes(
+    config: Config,
+    params: dict[str, Any],
+    num_episodes: int,
+    members: int | None = None,
+    deterministic: bool = True,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return, cost sum and length of `num_episodes` episodes per member on MuJoCo C.
+
+    Arrays are `[num_episodes]`, or `[members, num_episodes]` for stacked params. Episode
+    `i` of every member starts from Gymnasium's reset with seed `seed + i`.
+    """
+    config = config.static_only()
+    act, cost_fn = _step_fns(config, members, bool(deterministic))
+    rows = 1 if members is None else members
+    sims = [make_reference(config) for _ in range(rows * num_episodes)]
+    try:
+        obs = np.stack(
+            [s.reset(seed=seed + i % num_episodes)[0] for i, s in enumerate(sims)]
+        ).astype(np.float32)
+        n = len(sims)
+        ret = np.zeros(n)
+        cost = np.zeros((n, *acting.make_env(config).cost_shape))
+        length = np.zeros(n, np.int64)
+        alive = np.ones(n, bool)
+        infos: list[dict] = [{}] * n
+        key = jax.random.PRNGKey(seed)
+        while alive.any():
+            key, step_key = jax.random.split(key)
+            batch = obs if members is None else obs.reshape(rows, num_episodes, -1)
+            action = np.asarray(act(params, jnp.asarray(batch), step_key)).reshape(n, -1)
+            action = np.clip(action, -1.0, 1.0)
+            stepped = alive.copy()
+            for i in np.flatnonzero(stepped):
+                o, r, terminated, truncated, infos[i] = sims[i].step(action[i])
+                obs[i] = o
+                ret[i] += r
+                length[i] += 1
+                alive[i] = not (terminated or truncated)
+            info = {k: np.asarray([d[k] for d in infos]) for k in infos[0]}
+            step_cost = np.asarray(cost_fn(jnp.asarray(action), info))
+            cost[stepped] += step_cost[stepped]
+    finally:
+        for s in sims:
+            s.close()
+    shape = (num_episodes,) if members is None else (rows, num_episodes)
+    return ret.reshape(shape), cost.reshape(shape + cost.shape[1:]), length.reshape(shape)
