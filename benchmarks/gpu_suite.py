@@ -63,7 +63,7 @@ def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
             (
                 "throughput",
                 py + ["benchmarks.throughput", "--sections", "cartpole", "halfcheetah",
-                      "--members", "1", "2", "--envs-per-member", "8", "--updates", "1",
+                      "--members", "1", "--envs-per-member", "8", "--updates", "1",
                       "--repeats", "1", "--cartpole-updates", "2", "--out", out],
                 30,
                 0.3,

@@ -42,6 +42,18 @@ def make_cost_critic(config: Config, env: Env) -> networks.Critic | None:
     return networks.Critic(config.hidden_sizes, config.activation, env.cost_shape)
 
 
+def acting_only(config: Config) -> Config:
+    """The config of what acting reads (env, network shape, observation normalisation), every
+    other field at its default: the key of compiled evaluation programs, so that configs that
+    differ only in how they trained share them."""
+    return Config(
+        env=config.env,
+        hidden_sizes=config.hidden_sizes,
+        activation=config.activation,
+        normalize_observations=config.normalize_observations,
+    )
+
+
 def observe(config: Config, obs_stats: normalize.RunningStats, obs: jax.Array) -> jax.Array:
     """The observation as the networks see it: normalised when the config says so."""
     return normalize.normalize(obs_stats, obs) if config.normalize_observations else obs

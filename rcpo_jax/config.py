@@ -331,7 +331,12 @@ def _validate(config: Config) -> None:
     from rcpo_jax.envs import names as env_names
 
     if config.env not in env_names():
-        _fail("env", f"one of {env_names()}", config.env)
+        raise ValueError(
+            f"env: must be one of {env_names()} (got {config.env!r}); an env of your own or "
+            "one wrapped with rcpo_jax.envs.from_brax / from_playground / from_gymnax: "
+            "register it first with rcpo_jax.envs.register(name, env), also before loading "
+            "a policy saved with it"
+        )
     for name in ("total_timesteps", "num_envs", "num_steps", "update_epochs", "num_minibatches"):
         _check_positive_int(config, name)
     if config.batch_size % config.num_minibatches:

@@ -77,7 +77,7 @@ def evaluate(
         return [summarize([x[i] for x in stats]) for i in range(members)]
     if members is not None:
         return evaluate_members(config, params, members, num_episodes, deterministic, seed)
-    fn = _episodes_fn(config.static_only(), num_episodes, bool(deterministic), None)
+    fn = _episodes_fn(acting.acting_only(config), num_episodes, bool(deterministic), None)
     return summarize(fn(params, jax.random.PRNGKey(seed)))
 
 
@@ -93,7 +93,7 @@ def evaluate_members(
 
     Only the first `members` rows are summarised (a sharded sweep may carry padding).
     """
-    fn = _episodes_fn(config.static_only(), num_episodes, bool(deterministic), members)
+    fn = _episodes_fn(acting.acting_only(config), num_episodes, bool(deterministic), members)
     stats = fn(params, jax.random.PRNGKey(seed))
     return [summarize([x[i] for x in stats]) for i in range(members)]
 

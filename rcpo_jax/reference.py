@@ -82,7 +82,7 @@ def run_episodes(
     Arrays are `[num_episodes]`, or `[members, num_episodes]` for stacked params. Episode
     `i` of every member starts from Gymnasium's reset with seed `seed + i`.
     """
-    config = config.static_only()
+    config = acting.acting_only(config)
     act, cost_fn = _step_fns(config, members, bool(deterministic))
     rows = 1 if members is None else members
     sims = [make_reference(config) for _ in range(rows * num_episodes)]

@@ -137,8 +137,11 @@ TINY = rcpo_jax.Config.preset(
 def test_short_training_is_finite_and_episode_stats_span_rollouts():
     result = rcpo_jax.train(TINY)
     m = result.metrics
+    no_cost_critic = ("cost_value_loss", "cost_explained_variance")  # NaN: RCPO's one critic
     for name, values in m.items():
-        if name not in ("episode_return", "episode_cost", "episode_length", "constraint"):
+        if name in no_cost_critic:
+            assert np.isnan(values).all(), name
+        elif name not in ("episode_return", "episode_cost", "episode_length", "constraint"):
             assert np.isfinite(values).all(), name
     done = m["episodes_completed"] > 0
     # 20-step episodes over 8-step rollouts: they end in updates 3, 5, 8 (steps 20, 40, 60).

@@ -9,7 +9,7 @@ from typing import Any
 from rcpo_jax.envs.base import Env, EpisodeStats, Timestep
 
 # name -> "module:ClassName" (imported on first use, so MuJoCo is only needed for its envs),
-# or a callable registered at run time with `register`.
+# or an Env class or instance registered at run time with `register`.
 _REGISTRY: dict[str, Any] = {
     "cartpole": "rcpo_jax.envs.cartpole:CartPole",
     "halfcheetah": "rcpo_jax.envs.halfcheetah:HalfCheetah",
@@ -25,16 +25,22 @@ def names() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def register(name: str, factory: Any) -> None:
-    """Register an env class (a frozen `Env` dataclass) or a factory under `name`."""
+def register(name: str, env: Any) -> None:
+    """Register an env under `name`: an `Env` subclass (a frozen dataclass) or an Env instance
+    (e.g. one made by `from_brax`, `from_playground` or `from_gymnax`)."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name: must be a non-empty string (got {name!r})")
     if name in _REGISTRY:
         raise ValueError(f"env: {name!r} is already registered; registered names are {names()}")
-    _REGISTRY[name] = factory
+    if not (isinstance(env, Env) or (isinstance(env, type) and issubclass(env, Env))):
+        raise TypeError(f"env: must be an Env subclass or instance (got {type(env).__name__})")
+    _REGISTRY[name] = env
 
 
 def env_class(name: str) -> Any:
-    """The class (or factory) registered as `name`, without building it."""
-    return _resolve(name)
+    """The Env class registered as `name`, without building it."""
+    entry = _resolve(name)
+    return type(entry) if isinstance(entry, Env) else entry
 
 
 def _resolve(name: str) -> Any:
@@ -50,6 +56,8 @@ def _resolve(name: str) -> Any:
 def make(name: str, **overrides: Any) -> Env:
     """Build the env registered as `name`, with some of its parameters overridden."""
     factory = _resolve(name)
+    if isinstance(factory, Env):  # a registered instance: overrides replace its fields
+        return dataclasses.replace(factory, **overrides) if overrides else factory
     if dataclasses.is_dataclass(factory):
         allowed = [f.name for f in dataclasses.fields(factory) if f.init]
         unknown = sorted(set(overrides) - set(allowed))
@@ -58,4 +66,17 @@ def make(name: str, **overrides: Any) -> Env:
     return factory(**overrides)
 
 
-__all__ = ["Env", "EpisodeStats", "Timestep", "env_class", "make", "names", "register"]
+from rcpo_jax.envs.adapters import from_brax, from_gymnax, from_playground  # noqa: E402
+
+__all__ = [
+    "Env",
+    "EpisodeStats",
+    "Timestep",
+    "env_class",
+    "from_brax",
+    "from_gymnax",
+    "from_playground",
+    "make",
+    "names",
+    "register",
+]
