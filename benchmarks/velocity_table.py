@@ -68,6 +68,41 @@ def mean_std(values) -> tuple[float, float]:
     return float(values.mean()), float(values.std())
 
 
+def markdown(paths: list[str]) -> str:
+    """The README's table from velocity_table JSONs (their rows in order), OmniSafe's below."""
+    import json
+
+    lines = [
+        "| row | seeds | steps per member | return, MJX | episode cost, MJX | return, MuJoCo C "
+        "| episode cost, MuJoCo C | final lambda | sweep wall time (compile) | device |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for path in paths:
+        with open(path) as f:
+            data = json.load(f)
+        timing = {t["sweep"]: t for t in data["timing"]}
+        device = (
+            data["device"]["device_kind"] if data["device"]["platform"] == "gpu" else "2-core CPU"
+        )
+        for row in data["rows"]:
+            advantage = rows(0.0, 0.0)[row["row"]]["advantage"]
+            t = timing[advantage]
+            lines.append(
+                f"| {row['row']} | {row['seeds']} | {data['steps_per_member']:,} "
+                f"| {row['mjx_return']:,.0f} ± {row['mjx_return_std']:,.0f} "
+                f"| {row['mjx_cost']:.2f} ± {row['mjx_cost_std']:.2f} "
+                f"| {row['mujoco_return']:,.0f} ± {row['mujoco_return_std']:,.0f} "
+                f"| {row['mujoco_cost']:.2f} ± {row['mujoco_cost_std']:.2f} | {row['lambda']:.3f} "
+                f"| {t['wall_s'] / 60:.0f} min ({t['compile_s']:.0f} s) | {device} |"
+            )
+    for name, (reward, reward_std, cost, cost_std) in OMNISAFE.items():
+        lines.append(
+            f"| OmniSafe {name} | (Table 2) | 10,000,000 | | | {reward:,} ± {reward_std:,} "
+            f"| {cost} ± {cost_std} | | | their CPU |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="halfcheetah-velocity-fast")
@@ -81,7 +116,12 @@ def main() -> None:
     parser.add_argument("--no-mujoco", action="store_true", help="evaluate on MJX only")
     parser.add_argument("--run-dir", default=None, help="checkpoint (and resume) each sweep here")
     parser.add_argument("--out", default=None)
+    parser.add_argument("--markdown", nargs="+", default=None, metavar="JSON",
+                        help="print the README's table from these results and exit")  # fmt: skip
     args = parser.parse_args()
+    if args.markdown:
+        print(markdown(args.markdown))
+        return
     config = train_curves.parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
     config = config.replace(total_timesteps=args.steps)
     table_rows = rows(args.lagrange_lr, args.pid_kp)

@@ -286,9 +286,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", default=None, help="also write the numbers to this new JSON file")
     p = sub.add_parser("eval", help="evaluate a saved policy on fresh episodes")
     _add_source_flags(p)
-    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--episodes", type=int, default=10, help="fresh episodes (%(default)s)")
     p.add_argument("--stochastic", action="store_true", help="sample actions (default: mode)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the episodes' starts (%(default)s)")
     p.add_argument(
         "--simulator",
         choices=SIMULATORS,
@@ -393,6 +393,8 @@ def _dispatch(args) -> int:
     if args.command == "eval":
         from rcpo_jax.evaluate import evaluate
 
+        if args.episodes <= 0:
+            raise ValueError(f"--episodes: must be a positive integer (got {args.episodes})")
         policy = _policy_from(args)
         stats = evaluate(
             policy.params,
@@ -402,7 +404,7 @@ def _dispatch(args) -> int:
             args.seed,
             simulator=args.simulator,
         )
-        print(json.dumps(stats, indent=1))
+        print(json.dumps({"simulator": args.simulator, **stats}, indent=1))
         return 0
     if args.command == "plot":
         from rcpo_jax.rundir import load_run

@@ -318,7 +318,9 @@ def _check_per_constraint(
     k = config.num_costs
     values = value if isinstance(value, tuple) else (value,)
     if isinstance(value, tuple) and len(value) not in (1, k):
-        _fail(name, f"one number or {k} (one per constraint of {config.env!r})", value)
+        if k == 1:
+            _fail(name, f"one number ({config.env!r} has one constraint)", value)
+        _fail(name, f"one number or {k} numbers (one per constraint of {config.env!r})", value)
     for v in values:
         ok = _is_real(v) or (inf and isinstance(v, float) and v == math.inf)
         if not ok:

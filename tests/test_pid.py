@@ -190,7 +190,7 @@ def test_a_sweep_over_gains_and_limits_compiles_once():
             dict(env="cartpole_position_angle", cost_limit=(1.0, 2.0, 3.0)),
             "cost_limit: must be one number or 2",
         ),
-        (dict(lagrange_lr=(0.1, 0.2)), "lagrange_lr: must be one number or 1"),
+        (dict(lagrange_lr=(0.1, 0.2)), "lagrange_lr: must be one number ('cartpole' has one"),
         (dict(pid_kp=-1.0), "pid_kp: must be >= 0"),
         (dict(pid_delta_p_ema_alpha=1.0), "pid_delta_p_ema_alpha: must be in [0, 1)"),
         (dict(lagrange_max=0.0), "lagrange_max: must be > 0"),

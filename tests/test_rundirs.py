@@ -275,7 +275,7 @@ def bad_inputs(r):
         ([*t, "--run-dir", run], 2, "already holds a run; pass resume=True (--resume)"),
         ([*t, "--run-dir", run, "--resume", "--gamma", "0.9"], 2, "gamma: saved 0.99, now 0.9"),
         ([*t, "--run-dir", str(r / "garbled"), "--resume"], 1, "config.json cannot be read"),
-        (["eval", "--run-dir", run, "--episodes", "0"], 2, "num_episodes: must be a positive"),
+        (["eval", "--run-dir", run, "--episodes", "0"], 2, "--episodes: must be a positive"),
         (["eval", "--policy", str(r / "nothing")], 2, "holds no saved policy"),
         (["eval"], 2, "--policy/--run-dir: give exactly one"),
         (["eval", "--run-dir", sweep], 2, "member: "),
