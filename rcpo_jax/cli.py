@@ -263,7 +263,12 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m rcpo_jax",
         description="RCPO-PPO in JAX: train, sweep, eval, plot, render.",
     )
-    parser.epilog = "Add --debug anywhere to see the traceback of an error."
+    parser.epilog = (
+        "Add --debug anywhere to see the traceback of an error. --import MODULE_OR_FILE.py "
+        "(anywhere, repeatable) imports your code first, so that the envs it registers "
+        "(rcpo_jax.envs.register, e.g. a from_brax / from_playground / from_gymnax env) can "
+        "be named with --env and a policy saved with one can be evaluated."
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_run_flags(sub.add_parser("train", help="train one agent"), sweep=False)
     _add_run_flags(sub.add_parser("sweep", help="train a vmapped sweep"), sweep=True)
@@ -424,6 +429,42 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
     print(f"warning: {message}", file=sys.stderr)
 
 
+def _import_user_code(argv: list[str]) -> list[str]:
+    """Import every `--import X` (a module name or a .py file); return argv without them."""
+    import importlib
+    import importlib.util
+
+    rest, targets = [], []
+    i = 0
+    while i < len(argv):
+        if argv[i] == "--import":
+            if i + 1 >= len(argv):
+                raise UsageError("--import: needs a module name or a .py file")
+            targets.append(argv[i + 1])
+            i += 2
+            continue
+        if argv[i].startswith("--import="):
+            targets.append(argv[i].split("=", 1)[1])
+        else:
+            rest.append(argv[i])
+        i += 1
+    for target in targets:
+        if target.endswith(".py"):
+            if not os.path.isfile(target):
+                raise UsageError(f"--import: {target} is not a file")
+            name = os.path.splitext(os.path.basename(target))[0]
+            spec = importlib.util.spec_from_file_location(name, target)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module
+            spec.loader.exec_module(module)
+        else:
+            try:
+                importlib.import_module(target)
+            except ModuleNotFoundError as err:
+                raise UsageError(f"--import: no module {target!r} ({err})") from None
+    return rest
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; on an error print one line and exit (2: bad input, 1: failed run)."""
     from rcpo_jax.rundir import CheckpointError
@@ -433,6 +474,7 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     try:
+        argv = _import_user_code(argv)
         args = build_parser().parse_args(argv)
         with warnings.catch_warnings():
             if not debug:

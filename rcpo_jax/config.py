@@ -336,8 +336,8 @@ def _validate(config: Config) -> None:
         raise ValueError(
             f"env: must be one of {env_names()} (got {config.env!r}); an env of your own or "
             "one wrapped with rcpo_jax.envs.from_brax / from_playground / from_gymnax: "
-            "register it first with rcpo_jax.envs.register(name, env), also before loading "
-            "a policy saved with it"
+            "register it first with rcpo_jax.envs.register(name, env) (on the command line: "
+            "--import the file that does), also before loading a policy saved with it"
         )
     for name in ("total_timesteps", "num_envs", "num_steps", "update_epochs", "num_minibatches"):
         _check_positive_int(config, name)

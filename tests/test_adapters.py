@@ -2,6 +2,9 @@
 truncation against termination, a constrained gymnax run, a sweep that compiles once."""
 
 import dataclasses
+import os
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -248,3 +251,33 @@ def test_named_cost_and_errors(gymnax_pair):
     assert np.isfinite(timestep.cost)
     with pytest.raises(ValueError, match="env: must be one of .* register it first"):
         Config(env="not_registered")
+
+
+USER_ENVS = """
+import gymnax, jax.numpy as jnp
+from rcpo_jax import envs
+env, params = gymnax.make("Pendulum-v1")
+envs.register("my_pendulum", envs.from_gymnax(env, params, cost=lambda s, a, s2: jnp.abs(a[0]) / 2))
+"""
+
+
+@pytest.mark.timeout(300)
+def test_cli_trains_saves_and_evaluates_a_wrapped_env_through_import(tmp_path):
+    (tmp_path / "my_envs.py").write_text(USER_ENVS)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": root}
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "rcpo_jax", *args], cwd=tmp_path, env=env,
+                              capture_output=True, text=True, timeout=240)  # fmt: skip
+
+    train = cli("--import", "my_envs.py", "train", "--env", "my_pendulum",
+                "--total-timesteps", "2048", "--lagrange-lr", "0.1", "--save", "pol")  # fmt: skip
+    assert train.returncode == 0, train.stderr[-3000:]
+    evaluated = cli("eval", "--import", "my_envs.py", "--policy", "pol", "--episodes", "2")
+    assert evaluated.returncode == 0, evaluated.stderr[-3000:]
+    assert '"length_mean": 200.0' in evaluated.stdout
+    # Without the import the saved policy's env is unknown: one line saying what to do.
+    missing = cli("eval", "--policy", "pol")
+    assert missing.returncode == 2 and "--import the file that does" in missing.stderr
+    assert "Traceback" not in missing.stderr
