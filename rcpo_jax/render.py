@@ -17,8 +17,9 @@ import numpy as np
 from rcpo_jax import acting
 
 
-def rollout_states(policy: Any, env: Any, steps: int, seed: int = 0) -> tuple[np.ndarray, dict]:
-    """Per-step render states `[steps, ...]` of the policy's deterministic episode, and totals."""
+def rollout_states(policy: Any, env: Any, steps: int, seed: int = 0) -> tuple[Any, dict]:
+    """Per-step render states `[steps, ...]` (arrays or a pytree of them) of the policy's
+    deterministic episode, and its totals."""
     apply = acting.policy_apply(policy.config, env)
 
     @jax.jit
@@ -27,17 +28,19 @@ def rollout_states(policy: Any, env: Any, steps: int, seed: int = 0) -> tuple[np
         timestep = jax.vmap(env.reset)(reset_key[None])
         act = acting.acting_policy(apply, params, deterministic=True)
         _, traj = acting.unroll(env, act, timestep, act_key, steps, record=env.render_state)
-        return traj.record[:, 0], traj.reward[:, 0], traj.cost[:, 0], traj.done[:, 0]
+        first = jax.tree.map(lambda x: x[:, 0], traj.record)
+        return first, traj.reward[:, 0], traj.cost[:, 0], traj.done[:, 0]
 
     out = run(policy.params, jax.random.PRNGKey(seed))
-    states, rewards, costs, dones = (np.asarray(x) for x in out)
+    states = jax.tree.map(np.asarray, out[0])  # an array, or a wrapped env's State pytree
+    rewards, costs, dones = (np.asarray(x) for x in out[1:])
     end = int(np.argmax(dones)) + 1 if dones.any() else steps
     totals = {
         "steps": end,
         "return": float(rewards[:end].sum()),
         "cost_per_step": float(costs[:end].mean()),
     }
-    return states[:end], totals
+    return jax.tree.map(lambda x: x[:end], states), totals
 
 
 def render(
@@ -63,7 +66,7 @@ def render(
             raise ValueError(f"{name}: must be a positive integer (got {value!r})")
     env = policy.env
     states, totals = rollout_states(policy, env, steps, seed)
-    frames = env.render_frames(states[::every], width, height)
+    frames = env.render_frames(jax.tree.map(lambda x: x[::every], states), width, height)
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     frames = [f.quantize(colors=64) for f in frames]  # small files for READMEs
     frames[0].save(

@@ -281,3 +281,29 @@ def test_cli_trains_saves_and_evaluates_a_wrapped_env_through_import(tmp_path):
     missing = cli("eval", "--policy", "pol")
     assert missing.returncode == 2 and "--import the file that does" in missing.stderr
     assert "Traceback" not in missing.stderr
+
+
+@pytest.mark.timeout(240)
+def test_playground_env_renders_through_its_own_renderer(playground_pair, monkeypatch):
+    from rcpo_jax.policy_io import Policy
+    from rcpo_jax.render import rollout_states
+
+    raw, env = playground_pair
+    name = _register("test_playground_cartpole", env)
+    config = Config(env=name, total_timesteps=8 * 16, num_envs=8, num_steps=16)
+    result = rcpo_jax.train(config)
+    policy = Policy(config=config, params=result.params)
+    states, totals = rollout_states(policy, env, steps=12)
+    assert totals["steps"] == 12 and env.frame_seconds == pytest.approx(float(raw.dt))
+    seen = []
+
+    def fake_render(self, trajectory, height, width):
+        seen.append(trajectory)
+        return [np.zeros((height, width, 3), np.uint8) for _ in trajectory]
+
+    monkeypatch.setattr(type(raw), "render", fake_render)
+    frames = env.render_frames(jax.tree.map(lambda x: x[::3], states), 32, 24)
+    assert len(frames) == 4 and frames[0].size == (32, 24)
+    # Each frame gets one step's State of the wrapped env, its physics intact.
+    assert [s.data.qpos.shape for s in seen[0]] == [(raw.mj_model.nq,)] * 4
+    np.testing.assert_array_equal(seen[0][1].data.qpos, np.asarray(states.data.qpos)[3])

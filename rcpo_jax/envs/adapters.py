@@ -21,10 +21,10 @@ without a limit of their own get 1000 steps, as `brax.envs.create` does.
 
 Each call makes a new Env class (its wrapped env, cost and sizes are class attributes, so
 `Config` can read the number of constraints from the registry); register it under a name
-to use it everywhere a built-in env works: `Config(env=name)`, sweeps, the CLI (`--env`
-after `register` in the same process), evaluation and saved policies (a saved policy
-stores the name: register the env again before `rcpo_jax.load`). Rendering is not
-supported for wrapped envs. Each framework is imported only when its adapter is used.
+to use it everywhere a built-in env works: `Config(env=name)`, sweeps, the CLI (`--import`
+the file that registers it), evaluation and saved policies (a saved policy stores the
+name: register the env again before `rcpo_jax.load`), rendering for Brax and Playground
+envs (their own renderer). Each framework is imported only when its adapter is used.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from rcpo_jax.envs.base import Env
 
@@ -136,6 +137,29 @@ class _StateEnv(Env):
         cost = type(self).cost_fn(env_state, action, next_state)
         obs = jnp.ravel(next_state.obs).astype(jnp.float32)
         return next_state, obs, next_state.reward, cost, next_state.done > 0.5
+
+    @property
+    def frame_seconds(self) -> float:
+        return float(self.wrapped.dt)
+
+    def render_state(self, timestep):
+        return timestep.env_state  # the wrapped env's State: its own renderer reads it
+
+    def render_frames(self, states, width: int, height: int) -> list:
+        """Frames from the wrapped env's own `render(trajectory, height, width)` (Brax and
+        Playground draw with MuJoCo's renderer: MUJOCO_GL=egl or osmesa where no display)."""
+        from PIL import Image
+
+        steps = len(jax.tree.leaves(states)[0])
+        trajectory = [jax.tree.map(lambda x, i=i: x[i], states) for i in range(steps)]
+        try:
+            images = self.wrapped.render(trajectory, height=height, width=width)
+        except Exception as err:  # GL errors come in many types
+            raise RuntimeError(
+                f"render: the wrapped env could not render ({type(err).__name__}: {err}); "
+                "MuJoCo's renderer needs MUJOCO_GL=egl (GPU) or MUJOCO_GL=osmesa (CPU)"
+            ) from None
+        return [Image.fromarray(np.asarray(image)) for image in images]
 
 
 def _peel(env: Any) -> tuple[Any, int | None]:
