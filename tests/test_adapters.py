@@ -307,3 +307,16 @@ def test_playground_env_renders_through_its_own_renderer(playground_pair, monkey
     # Each frame gets one step's State of the wrapped env, its physics intact.
     assert [s.data.qpos.shape for s in seen[0]] == [(raw.mj_model.nq,)] * 4
     np.testing.assert_array_equal(seen[0][1].data.qpos, np.asarray(states.data.qpos)[3])
+
+
+def test_a_vector_cost_gives_several_constraints(gymnax_pair):
+    (raw, params), _ = gymnax_pair
+    both = lambda s, a, s2: jnp.stack([a.astype(jnp.float32), jnp.abs(s2.x)])  # noqa: E731
+    env = envs.from_gymnax(raw, params, cost=both, default_cost_limit=(0.5, 1.0))
+    assert env.num_costs == 2 and env.cost_shape == (2,)
+    name = _register("test_gymnax_two_costs", env)
+    config = Config(env=name, total_timesteps=8 * 16 * 2, num_envs=8, num_steps=16, lagrange_lr=0.1)
+    assert config.effective_cost_limit == (0.5, 1.0)
+    result = rcpo_jax.train(config)
+    assert result.metrics["lagrange_multiplier"].shape == (2, 2)
+    assert result.metrics["rollout_cost"].shape == (2, 2)
