@@ -68,7 +68,7 @@ def evaluate(
     if not isinstance(num_episodes, int) or isinstance(num_episodes, bool) or num_episodes <= 0:
         raise ValueError(f"num_episodes: must be a positive integer (got {num_episodes!r})")
     if simulator == "mujoco":
-        reference.make_reference(config).close()  # fails here, clearly, for other envs
+        reference.reference_spec(config)  # fails here, clearly, for other envs
         if members is not None:
             params = jax.tree.map(lambda x: x[:members], params)
         stats = reference.run_episodes(config, params, num_episodes, members, deterministic, seed)

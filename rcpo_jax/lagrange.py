@@ -28,6 +28,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from rcpo_jax.ppo import broadcast_mask
+
 ESTIMATES = ("episodes", "rollout")
 
 
@@ -106,11 +108,6 @@ def policy_advantage(
     return advantage
 
 
-def _per_constraint(mask: jax.Array, x: jax.Array) -> jax.Array:
-    """`mask` `[T, B]` broadcast against `x` `[T, B, ...]`."""
-    return mask.reshape(mask.shape + (1,) * (x.ndim - mask.ndim))
-
-
 def episode_average_cost(
     done: jax.Array, episode_cost: jax.Array, episode_length: jax.Array
 ) -> tuple[jax.Array, jax.Array]:
@@ -121,8 +118,8 @@ def episode_average_cost(
     """
     count = done.sum()
     length = jnp.maximum(episode_length, 1).astype(episode_cost.dtype)
-    per_step = episode_cost / _per_constraint(length, episode_cost)
-    total = jnp.where(_per_constraint(done, per_step), per_step, 0.0).sum(axis=(0, 1))
+    per_step = episode_cost / broadcast_mask(length, episode_cost)
+    total = jnp.where(broadcast_mask(done, per_step), per_step, 0.0).sum(axis=(0, 1))
     return total / jnp.maximum(count, 1), count
 
 

@@ -59,8 +59,8 @@ def gae(
     bootstraps from it and a terminated one does not. Rewards and values may carry trailing
     axes beyond `[T, B]` (a cost critic's `[T, B, num_costs]`); the flags are broadcast.
     """
-    not_terminated = 1.0 - _broadcast(terminated, rewards).astype(rewards.dtype)
-    not_done = 1.0 - _broadcast(done, rewards).astype(rewards.dtype)
+    not_terminated = 1.0 - broadcast_mask(terminated, rewards).astype(rewards.dtype)
+    not_done = 1.0 - broadcast_mask(done, rewards).astype(rewards.dtype)
     deltas = rewards + gamma * next_values * not_terminated - values
 
     def backward(carry, inputs):
@@ -74,7 +74,8 @@ def gae(
     return advantages, advantages + values
 
 
-def _broadcast(mask: jax.Array, like: jax.Array) -> jax.Array:
+def broadcast_mask(mask: jax.Array, like: jax.Array) -> jax.Array:
+    """`mask` `[T, B]` reshaped to broadcast against `like` `[T, B, ...]`."""
     return mask.reshape(mask.shape + (1,) * (like.ndim - mask.ndim))
 
 

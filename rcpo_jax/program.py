@@ -212,7 +212,7 @@ def make_program(
 
         return policy
 
-    def _advantages(state, traj, train_reward, obs, final_obs, hp):
+    def _advantages(state, traj, train_reward, final_obs, hp):
         """The policy's advantages, the critics' targets and the cost explained variance.
 
         'penalized' (RCPO): one GAE of `r - lambda.c`, the only place the multiplier touches
@@ -260,7 +260,7 @@ def make_program(
         obs = acting.observe(config, state.obs_stats, traj.obs)
         final_obs = acting.observe(config, state.obs_stats, traj.final_obs)
         advantages, returns, cost_returns, cost_ev = _advantages(
-            state, traj, train_reward, obs, final_obs, hp
+            state, traj, train_reward, final_obs, hp
         )
         value = traj.extras["value"]
         batch = ppo.Batch(
@@ -295,13 +295,10 @@ def make_program(
 
         # The multiplier itself, not the PID's EMAs: those of a fixed multiplier may turn
         # non-finite under a non-finite estimate without touching training.
-        finite = (
-            state.finite
-            & _all_finite(
-                (learner.actor_params, learner.critic_params, learner.cost_critic_params, info)
-            )
-            & _all_finite(lagrange.value(multiplier))
-        )
+        finite = state.finite & _all_finite(
+            (learner.actor_params, learner.critic_params, learner.cost_critic_params, info,
+             lagrange.value(multiplier))
+        )  # fmt: skip
         new_state = TrainState(
             learner=learner,
             timestep=timestep,

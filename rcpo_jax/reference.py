@@ -36,24 +36,25 @@ def _gymnasium():
     return gymnasium
 
 
-def make_reference(config: Config, seed: int | None = None):
-    """One Gymnasium env of the config's task on MuJoCo C (reset with `seed` if given)."""
-    env = acting.make_env(config)
+def reference_spec(config: Config) -> tuple[str, dict]:
+    """The Gymnasium id and `make` keywords of the config's task on MuJoCo C, or a ValueError."""
     try:
-        env_id, kwargs = env.reference()
+        return acting.make_env(config).reference()
     except NotImplementedError:
         raise ValueError(
             f"simulator: 'mujoco' is available for envs with a reference simulator "
             f"(the halfcheetah family); {config.env!r} has none"
         ) from None
+
+
+def make_reference(config: Config):
+    """One Gymnasium env of the config's task on MuJoCo C."""
     from rcpo_jax.envs.halfcheetah import mujoco_warnings
 
+    env_id, kwargs = reference_spec(config)
     gym = _gymnasium()
     with mujoco_warnings():
-        sim = gym.make(env_id, **kwargs)
-    if seed is not None:
-        sim.reset(seed=seed)
-    return sim
+        return gym.make(env_id, **kwargs)
 
 
 @functools.lru_cache(maxsize=16)
