@@ -2,13 +2,15 @@
 
     python -m benchmarks.learning --preset halfcheetah-seed --seeds 3 --steps 1000000
     python -m benchmarks.learning --preset halfcheetah-seed --seeds 3 --figure   # + seed figure
+    python -m benchmarks.learning --preset halfcheetah-fast --steps 5000000 --run-dir DIR
 
 Every member trains for `--steps` environment steps in one vmapped sweep; after training each
 is evaluated on `--eval-episodes` fresh episodes with the deterministic policy (per-episode
 returns kept, so a bimodal policy shows). With `--figure` the same sweep also carries the
 seed's other members (fixed lambda in {1e-5, 0.1, 1, 10, 100} and RCPO at each `--rcpo-lr`,
 `--figure-seeds` seeds each): one compilation, the plain-PPO seeds doubling as the figure's
-lambda = 0 line, and the seed-layout figures drawn from the JSON. The JSON (curves,
+lambda = 0 line, and the seed-layout figures drawn from the JSON. With `--run-dir` the sweep
+checkpoints after every chunk; the same command again resumes where it stopped. The JSON (curves,
 evaluation, config, device, versions, wall and compile time) goes to benchmarks/results/.
 """
 
@@ -45,6 +47,7 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--chunk-updates", type=int, default=None)
     parser.add_argument("--no-save-policies", action="store_true")
+    parser.add_argument("--run-dir", default=None, help="checkpoint (and resume) the sweep here")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     config = train_curves.parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
@@ -60,6 +63,7 @@ def main() -> None:
         out=args.out,
         chunk_updates=args.chunk_updates,
         save_policies=not args.no_save_policies,
+        run_dir=args.run_dir,
     )
     if args.figure:
         kind = "cartpole" if config.env.startswith("cartpole") else "halfcheetah"

@@ -51,14 +51,25 @@ def run(
     max_points: int = 200,
     chunk_updates: int | None = None,
     save_policies: bool = False,
+    run_dir: str | None = None,
 ) -> tuple[str, dict]:
     """Train the sweep, evaluate every member, write JSON; returns (path, payload).
 
     With `save_policies` the trained sweep is also saved (`rcpo_jax.load(dir, member=i)`)
-    in a directory beside the JSON, for later evaluation, rendering and analysis.
+    in a directory beside the JSON, for later evaluation, rendering and analysis. With
+    `run_dir` the sweep checkpoints there after every chunk and a later call with the same
+    arguments resumes it (its timing then covers only the resumed part: no steps/s).
     """
+    resumed = run_dir is not None and os.path.exists(os.path.join(run_dir, "config.json"))
     start = time.perf_counter()
-    result = rcpo_jax.sweep(config, chunk_updates=chunk_updates, progress=True, **axes)
+    result = rcpo_jax.sweep(
+        config,
+        chunk_updates=chunk_updates,
+        progress=True,
+        run_dir=run_dir,
+        resume=resumed,
+        **axes,
+    )
     wall = time.perf_counter() - start
     evals = [{}] * result.num_members
     eval_s = 0.0
@@ -85,8 +96,9 @@ def run(
         "compile_s": result.compile_seconds,
         "run_s": result.run_seconds,
         "env_steps": steps,
-        "steps_per_s": steps / result.run_seconds,
+        "steps_per_s": None if resumed else steps / result.run_seconds,
         "eval_s": eval_s,
+        "resumed": resumed,
     }
     payload = {
         "preset": preset,
