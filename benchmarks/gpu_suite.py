@@ -17,8 +17,10 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
   4. profile: HalfCheetah's lambda profile (`lambda_profile --preset halfcheetah-fast`: six
      fixed lambdas and RCPO, 3 seeds, 1M steps each, return against torque);
   5. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left).
-A section starts only if its estimated minimum fits the budget left; the summary says what
-ran, how long it took and what was skipped. `--toy` shrinks every section to CPU-test size.
+A section starts only if its estimated minimum fits the budget left, and runs for at most its
+share of the budget (shares scaled up when the sections asked for with `--only` claim less
+than the whole); the summary says what ran, how long it took and what was skipped. `--toy`
+shrinks every section to CPU-test size.
 """
 
 from __future__ import annotations
@@ -81,14 +83,16 @@ def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
             "velocity_lag",
             py + ["benchmarks.velocity_table", "--rows", "PPO-Lag", "PID-Lag",
                   "--steps", "10000000", "--out", out],
-            240,
+            # 6 members x 1e7 steps trained at 183k steps/s on an H100 (2026-12-15): 330 s
+            # plus compile and evaluation; a shorter limit leaves nothing (one sweep).
+            400,
             0.5,
         ),
         (
             "velocity_penalized",
             py + ["benchmarks.velocity_table", "--rows", "PPO", "RCPO",
                   "--steps", "10000000", "--out", out],
-            240,
+            400,
             0.5,
         ),
         (
@@ -149,8 +153,12 @@ def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None
     os.makedirs(out, exist_ok=True)
     start = time.perf_counter()
     rows = []
+    chosen = [s for s in sections(out, toy) if not only or s[0] in only]
+    # Shares cap each section's part of the budget; when the sections asked for claim less
+    # than all of it (one section alone, say), they are scaled up to use the whole budget.
+    scale = max(1.0, 1.0 / sum(s[3] for s in chosen)) if chosen else 1.0
     for name, command, minimum, share in sections(out, toy):
-        left = min(budget - (time.perf_counter() - start), share * budget)
+        left = min(budget - (time.perf_counter() - start), min(1.0, share * scale) * budget)
         if only and name not in only:
             rows.append({"section": name, "status": "not asked for"})
             continue

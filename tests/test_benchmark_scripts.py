@@ -62,3 +62,22 @@ def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
     for prefix in ("velocity_table-", "reproduce_halfcheetah-", "throughput-", "compile_cache-"):
         assert [n for n in names if n.startswith(prefix) and n.endswith(".json")], (prefix, names)
     assert [n for n in names if n.endswith(".png")]
+
+
+@pytest.mark.timeout(60)
+def test_gpu_suite_scales_the_shares_of_the_sections_asked_for(tmp_path, monkeypatch):
+    from benchmarks import gpu_suite
+
+    quick = [sys.executable, "-c", "pass"]
+    fake = [("a", quick, 1, 0.5), ("b", quick, 1, 0.25), ("c", quick, 1, 1.0)]
+    monkeypatch.setattr(gpu_suite, "sections", lambda out, toy: fake)
+    summary = gpu_suite.run_suite(str(tmp_path / "one"), budget=100.0, only=["a"])
+    assert [r["status"] for r in summary["sections"]] == ["ok", "not asked for", "not asked for"]
+    log = (tmp_path / "one" / "gpu_suite.log").read_text()
+    assert "(limit 100 s)" in log  # a alone: its share 0.5 scaled to the whole budget
+    gpu_suite.run_suite(str(tmp_path / "two"), budget=100.0, only=["a", "b"])
+    log = (tmp_path / "two" / "gpu_suite.log").read_text()
+    assert "== a: -c pass (limit 67 s)" in log and "== b: -c pass (limit 33 s)" in log
+    gpu_suite.run_suite(str(tmp_path / "all"), budget=100.0)  # shares sum past 1: as given
+    log = (tmp_path / "all" / "gpu_suite.log").read_text()
+    assert "== a: -c pass (limit 50 s)" in log and "== c: -c pass (limit 100 s)" in log
