@@ -12,7 +12,9 @@ The two 'penalized' rows train as one vmapped sweep, the two 'cost_critic' rows 
 (`advantage` is static). Every member is evaluated with its deterministic policy on MJX and
 on MuJoCo C (Gymnasium's HalfCheetah-v5, default solver). Episode cost is the cost sum of a
 1000-step episode, as Safety-Gymnasium and OmniSafe count it. With `--run-dir` each sweep
-checkpoints into DIR/<advantage> and a second call resumes it. JSON to benchmarks/results/.
+checkpoints into DIR/<advantage> and a second call resumes it. `--first-seed` adds seeds to a
+table already run; `--markdown` merges a row's members across files. JSON to
+benchmarks/results/.
 """
 
 from __future__ import annotations
@@ -48,14 +50,16 @@ def rows(lagrange_lr: float, pid_kp: float) -> dict[str, dict]:
     }
 
 
-def sweeps(table_rows: dict[str, dict], seeds: int) -> dict[str, tuple[list[str], dict]]:
+def sweeps(
+    table_rows: dict[str, dict], seeds: int, first_seed: int = 0
+) -> dict[str, tuple[list[str], dict]]:
     """{advantage: (row name of each member, sweep axes)}: one sweep per static advantage."""
     out: dict[str, tuple[list[str], dict]] = {}
     for name, row in table_rows.items():
         names, axes = out.setdefault(
             row["advantage"], ([], {"seed": [], "lagrange_lr": [], "pid_kp": []})
         )
-        for seed in range(seeds):
+        for seed in range(first_seed, first_seed + seeds):
             names.append(name)
             axes["seed"].append(seed)
             axes["lagrange_lr"].append(row["lagrange_lr"])
@@ -68,33 +72,74 @@ def mean_std(values) -> tuple[float, float]:
     return float(values.mean()), float(values.std())
 
 
+def summarize(members: list[dict], row_names) -> list[dict]:
+    """Per row: mean and std over its members (seeds) of each simulator's return and cost."""
+    summary = []
+    for name in row_names:
+        ms = [m for m in members if m["row"] == name]
+        row = {"row": name, "seeds": len(ms)}
+        for sim in ("mjx", "mujoco"):
+            if not ms[0][sim]:
+                continue
+            row[f"{sim}_return"], row[f"{sim}_return_std"] = mean_std(
+                [m[sim]["return_mean"] for m in ms]
+            )
+            row[f"{sim}_cost"], row[f"{sim}_cost_std"] = mean_std([m[sim]["cost_mean"] for m in ms])
+        row["lambda"] = float(np.mean([m["lambda"] for m in ms]))
+        summary.append(row)
+    return summary
+
+
+def _comparable(data: dict) -> dict:
+    """What must agree for two runs' members to be one row: everything but the seeds."""
+    config = {k: v for k, v in data["config"].items() if k != "seed"}
+    return {"config": config, "steps": data["steps_per_member"], "device": data["device"]}
+
+
 def markdown(paths: list[str]) -> str:
-    """The README's table from velocity_table JSONs (their rows in order), OmniSafe's below."""
+    """The README's table from velocity_table JSONs, OmniSafe's rows below.
+
+    A row found in several files (the same row's further seeds, run with `--first-seed`)
+    is one row over all its members; the files must agree on config, steps and device.
+    """
     import json
 
+    runs = []
+    for path in paths:
+        with open(path) as f:
+            runs.append(json.load(f))
+    order: list[str] = []
+    for data in runs:
+        order += [r["row"] for r in data["rows"] if r["row"] not in order]
     lines = [
         "| row | seeds | steps per member | return, MJX | episode cost, MJX | return, MuJoCo C "
         "| episode cost, MuJoCo C | final lambda | sweep wall time (compile) | device |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for path in paths:
-        with open(path) as f:
-            data = json.load(f)
-        timing = {t["sweep"]: t for t in data["timing"]}
+    for name in order:
+        found = [d for d in runs if any(r["row"] == name for r in d["rows"])]
+        if any(_comparable(d) != _comparable(found[0]) for d in found):
+            raise ValueError(f"row {name!r}: its files differ in config, steps or device")
+        data = found[0]
+        members = [m for d in found for m in d["members"] if m["row"] == name]
+        seeds = [m["seed"] for m in members]
+        if len(set(seeds)) < len(seeds):
+            raise ValueError(f"row {name!r}: seeds {sorted(seeds)} repeat across its files")
+        (row,) = summarize(members, [name])
+        advantage = rows(0.0, 0.0)[name]["advantage"]
+        t = [next(t for t in d["timing"] if t["sweep"] == advantage) for d in found]
+        wall = " + ".join(f"{x['wall_s'] / 60:.0f} min ({x['compile_s']:.0f} s)" for x in t)
         device = (
             data["device"]["device_kind"] if data["device"]["platform"] == "gpu" else "2-core CPU"
         )
-        for row in data["rows"]:
-            advantage = rows(0.0, 0.0)[row["row"]]["advantage"]
-            t = timing[advantage]
-            lines.append(
-                f"| {row['row']} | {row['seeds']} | {data['steps_per_member']:,} "
-                f"| {row['mjx_return']:,.0f} ± {row['mjx_return_std']:,.0f} "
-                f"| {row['mjx_cost']:.2f} ± {row['mjx_cost_std']:.2f} "
-                f"| {row['mujoco_return']:,.0f} ± {row['mujoco_return_std']:,.0f} "
-                f"| {row['mujoco_cost']:.2f} ± {row['mujoco_cost_std']:.2f} | {row['lambda']:.3f} "
-                f"| {t['wall_s'] / 60:.0f} min ({t['compile_s']:.0f} s) | {device} |"
-            )
+        lines.append(
+            f"| {row['row']} | {row['seeds']} | {data['steps_per_member']:,} "
+            f"| {row['mjx_return']:,.0f} ± {row['mjx_return_std']:,.0f} "
+            f"| {row['mjx_cost']:.2f} ± {row['mjx_cost_std']:.2f} "
+            f"| {row['mujoco_return']:,.0f} ± {row['mujoco_return_std']:,.0f} "
+            f"| {row['mujoco_cost']:.2f} ± {row['mujoco_cost_std']:.2f} | {row['lambda']:.3f} "
+            f"| {wall} | {device} |"
+        )
     for name, (reward, reward_std, cost, cost_std) in OMNISAFE.items():
         lines.append(
             f"| OmniSafe {name} | (Table 2) | 10,000,000 | | | {reward:,} ± {reward_std:,} "
@@ -107,6 +152,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="halfcheetah-velocity-fast")
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--first-seed", type=int, default=0, help="adds seeds to a run")
     parser.add_argument("--steps", type=int, default=1_000_000, help="env steps per member")
     parser.add_argument("--lagrange-lr", type=float, default=0.005)
     parser.add_argument("--pid-kp", type=float, default=0.05)
@@ -132,7 +178,7 @@ def main() -> None:
         table_rows = {k: v for k, v in table_rows.items() if k in args.rows}
 
     members, timings = [], []
-    for advantage, (names, axes) in sweeps(table_rows, args.seeds).items():
+    for advantage, (names, axes) in sweeps(table_rows, args.seeds, args.first_seed).items():
         run_dir = None if args.run_dir is None else os.path.join(args.run_dir, advantage)
         resume = run_dir is not None and os.path.exists(os.path.join(run_dir, "config.json"))
         start = time.perf_counter()
@@ -184,19 +230,7 @@ def main() -> None:
                 }
             )
 
-    summary = []
-    for name in table_rows:
-        ms = [m for m in members if m["row"] == name]
-        row = {"row": name, "seeds": len(ms)}
-        for sim in ("mjx", "mujoco"):
-            if not ms[0][sim]:
-                continue
-            row[f"{sim}_return"], row[f"{sim}_return_std"] = mean_std(
-                [m[sim]["return_mean"] for m in ms]
-            )
-            row[f"{sim}_cost"], row[f"{sim}_cost_std"] = mean_std([m[sim]["cost_mean"] for m in ms])
-        row["lambda"] = float(np.mean([m["lambda"] for m in ms]))
-        summary.append(row)
+    summary = summarize(members, table_rows)
     limit = 1000 * float(config.effective_cost_limit)
     met = [
         r["row"]
@@ -212,6 +246,7 @@ def main() -> None:
         "config": config.to_dict(),
         "steps_per_member": config.num_updates * config.batch_size,
         "seeds": args.seeds,
+        "first_seed": args.first_seed,
         "eval_episodes": args.eval_episodes,
         "members": members,
         "rows": summary,

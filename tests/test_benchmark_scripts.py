@@ -81,3 +81,38 @@ def test_gpu_suite_scales_the_shares_of_the_sections_asked_for(tmp_path, monkeyp
     gpu_suite.run_suite(str(tmp_path / "all"), budget=100.0)  # shares sum past 1: as given
     log = (tmp_path / "all" / "gpu_suite.log").read_text()
     assert "== a: -c pass (limit 50 s)" in log and "== c: -c pass (limit 100 s)" in log
+
+
+@pytest.mark.timeout(60)
+def test_velocity_table_merges_a_rows_seeds_across_files(tmp_path):
+    from benchmarks import velocity_table
+
+    def run(seeds, returns, steps=1000):
+        members = [
+            {"row": "PPO", "seed": s, "lambda": 0.0,
+             "mjx": {"return_mean": r, "cost_mean": 900.0},
+             "mujoco": {"return_mean": r + 10, "cost_mean": 950.0}}
+            for s, r in zip(seeds, returns, strict=True)
+        ]  # fmt: skip
+        return {
+            "config": {"seed": 0, "env": "halfcheetah_velocity"},
+            "steps_per_member": steps,
+            "device": {"platform": "cpu", "device_kind": "cpu"},
+            "rows": velocity_table.summarize(members, ["PPO"]),
+            "members": members,
+            "timing": [{"sweep": "penalized", "wall_s": 600.0, "compile_s": 30.0}],
+        }
+
+    paths = []
+    for name, data in (("a", run([0, 1], [1000.0, 2000.0])), ("b", run([2], [6000.0])),
+                       ("again", run([1], [5.0])), ("other", run([3], [1.0], steps=5))):  # fmt: skip
+        paths.append(str(tmp_path / f"{name}.json"))
+        with open(paths[-1], "w") as f:
+            json.dump(data, f)
+    line = velocity_table.markdown(paths[:2]).splitlines()[2]
+    assert line.startswith("| PPO | 3 | 1,000 | 3,000 ± 2,160 | 900.00 ± 0.00 | 3,010 ± 2,160 ")
+    assert "| 10 min (30 s) + 10 min (30 s) | 2-core CPU |" in line
+    with pytest.raises(ValueError, match="seeds .* repeat"):
+        velocity_table.markdown(paths[:3])
+    with pytest.raises(ValueError, match="differ in config, steps or device"):
+        velocity_table.markdown([paths[0], paths[3]])
