@@ -12,7 +12,8 @@
   single run with that many envs. brax 0.14.2 calls `jax.device_put_replicated`, which
   jax 0.11 removed: on one device a shim that stacks a leading axis of 1 stands in for it.
 - cartpole: rcpo_jax against the PureJaxRL-style peer in peer_ppo.py on gymnax CartPole-v1,
-  same env count, steps, epochs, minibatches and network, for 1 and 8 seeds.
+  same env count, steps, epochs, minibatches and network, for 1 and 8 seeds
+  (`--cartpole-members`).
 
 Every number: compile separate (AOT compile, or the first timed block for Brax), one warm-up
 chunk, then `--repeats` timed chunks with block_until_ready before each clock read.
@@ -205,7 +206,7 @@ def cartpole_section(args) -> list[dict]:
     rows = []
     config = rcpo_jax.Config(total_timesteps=8 * 128 * 1000)
     updates = args.cartpole_updates
-    for members in (1, 8):
+    for members in args.cartpole_members:
         ours = train_sps(config, members, updates, args.repeats)
         peer_fn = peer_ppo.make_train(total_timesteps=updates * config.batch_size)
         keys = jax.random.split(jax.random.PRNGKey(0), members)
@@ -242,6 +243,7 @@ def main() -> None:
     parser.add_argument("--envs-per-member", type=int, default=256)
     parser.add_argument("--updates", type=int, default=4, help="updates per timed chunk")
     parser.add_argument("--cartpole-updates", type=int, default=50)
+    parser.add_argument("--cartpole-members", type=int, nargs="+", default=[1, 8])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--brax-envs", type=int, default=None, help="default: 8 x envs/member")
     parser.add_argument("--out", default=None)

@@ -103,9 +103,14 @@ def test_velocity_table_merges_a_rows_seeds_across_files(tmp_path):
             "timing": [{"sweep": "penalized", "wall_s": 600.0, "compile_s": 30.0}],
         }
 
+    files = {
+        "a": run([0, 1], [1000.0, 2000.0]),
+        "b": run([2], [6000.0]),
+        "again": run([1], [5.0]),
+        "other": run([3], [1.0], steps=5),
+    }
     paths = []
-    for name, data in (("a", run([0, 1], [1000.0, 2000.0])), ("b", run([2], [6000.0])),
-                       ("again", run([1], [5.0])), ("other", run([3], [1.0], steps=5))):  # fmt: skip
+    for name, data in files.items():
         paths.append(str(tmp_path / f"{name}.json"))
         with open(paths[-1], "w") as f:
             json.dump(data, f)

@@ -130,8 +130,9 @@ def test_mujoco_c_evaluation_matches_mjx():
 
     trained = rcpo_jax.load(TRAINED, member=4)  # fixed lambda 0.1 of the CPU learning run
     assert trained.config.lagrange_init == 0.1
-    mjx = rcpo_jax.evaluate(trained.params, trained.config, 4)
-    ref = rcpo_jax.evaluate(trained.params, trained.config, 4, simulator="mujoco")
+    # 8 episodes again: the same acting fields and count reuse the evaluation program above.
+    mjx = rcpo_jax.evaluate(trained.params, trained.config, 8)
+    ref = rcpo_jax.evaluate(trained.params, trained.config, 8, simulator="mujoco")
     assert mjx["return_mean"] > 4000
     assert abs(ref["return_mean"] / mjx["return_mean"] - 1) < TRAINED_RETURN_RTOL
     assert abs(ref["cost_per_step_mean"] - mjx["cost_per_step_mean"]) < 0.01

@@ -41,10 +41,11 @@ def test_no_recompilation_across_chunks():
         jax.monitoring.unregister_event_duration_listener(listener)
     # 4 chunks (3 + 3 + 3 + 1): none of them compiled anything.
     assert not [e for e in events if "compile" in e], events
-    # Positive control: the listener does see compilations, e.g. of another chunk size.
+    # Positive control: the listener does see compilations, e.g. of another chunk size (one
+    # no other test uses: programs are cached per process, and tests share processes).
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:
-        rcpo_jax.sweep(SMALL, chunk_updates=4, seed=[5, 6], lagrange_init=[0.5, 0.0])
+        rcpo_jax.sweep(SMALL, chunk_updates=7, seed=[5, 6], lagrange_init=[0.5, 0.0])
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
     assert [e for e in events if "compile" in e]

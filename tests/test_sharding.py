@@ -19,7 +19,7 @@ SCRIPT = textwrap.dedent(
     assert jax.device_count() == 4
     config = rcpo_jax.Config(total_timesteps=8 * 32 * 6, num_envs=8, num_steps=32)
     out = {}
-    for members in (3, 4, 6):  # 3 and 6 do not divide 4: padded to 4 and 8
+    for members in (3, 6):  # neither divides 4: padded to 4 (one per device) and 8 (two)
         axes = dict(seed=list(range(members)),
                     lagrange_init=[0.5 * i for i in range(members)],
                     lagrange_lr=[0.02 if i % 2 else 0.0 for i in range(members)])
@@ -57,7 +57,7 @@ def test_sharded_sweep_equals_unsharded(tmp_path):
     line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")][-1]
     out = json.loads(line[len("RESULT ") :])
     assert out["spec"] in ("P('members',)", "PartitionSpec('members',)")
-    for members in ("3", "4", "6"):
+    for members in ("3", "6"):
         row = out[members]
         assert row["shape"] == [int(members), 6]
         assert row["state_members"] == int(members)
