@@ -10,6 +10,8 @@ mean equal trajectories.
 
 from __future__ import annotations
 
+import argparse
+
 import gymnasium
 import jax
 import jax.numpy as jnp
@@ -47,8 +49,11 @@ def gaps(iterations: int, ls_iterations: int) -> dict:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=None, help="folder for the JSON (benchmarks/results/)")
+    args = parser.parse_args()
     rows = [gaps(*s) for s in SETTINGS]
-    path = write("solver_parity", {"horizons": HORIZONS, "rows": rows})
+    path = write("solver_parity", {"horizons": HORIZONS, "rows": rows}, args.out)
     cols = ["iterations", "ls_iterations"] + [f"obs_gap_{h}" for h in HORIZONS]
     print(table(rows, cols))
     print(f"wrote {path}")

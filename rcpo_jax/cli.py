@@ -108,12 +108,14 @@ def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[
     return axes
 
 
-def combine_axes(zipped: dict[str, list], product: dict[str, list]) -> dict[str, list]:
+def combine_axes(
+    config: Config, zipped: dict[str, list], product: dict[str, list]
+) -> dict[str, list]:
     """The zipped axes as one axis, crossed with every `--grid` axis (the last fastest)."""
     from rcpo_jax.runner import check_axes, grid
 
     if zipped:
-        check_axes(Config(), zipped)  # zipped axes of one length, before they are crossed
+        check_axes(config, zipped)  # zipped axes of one length, before they are crossed
     if not product:
         return zipped
     if not zipped:
@@ -330,7 +332,7 @@ def _train(args) -> int:
         if not args.sweep and not args.grid:
             raise UsageError("--sweep/--grid: give at least one axis, e.g. --sweep seed=0,1,2")
         zipped = parse_axes(args.sweep, config)
-        axes = combine_axes(zipped, parse_axes(args.grid, config, "--grid"))
+        axes = combine_axes(config, zipped, parse_axes(args.grid, config, "--grid"))
         runner.check_axes(config, axes)
     check_new_path("--json", args.json)
     check_new_path("--save", args.save)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -138,10 +139,7 @@ class Config:
 
     def replace(self, **changes: Any) -> Config:
         """A copy with some fields changed (validated)."""
-        unknown = sorted(set(changes) - set(field_names()))
-        if unknown:
-            raise ValueError(f"{unknown[0]}: not a Config field; fields are {field_names()}")
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **changes)  # through __init__: names checked there
 
     @property
     def batch_size(self) -> int:
@@ -203,9 +201,7 @@ class Config:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
         """Inverse of to_dict (unknown keys are an error)."""
-        unknown = sorted(set(data) - set(field_names()))
-        if unknown:
-            raise ValueError(f"{unknown[0]}: not a Config field; fields are {field_names()}")
+        check_field_names(data)
         data = dict(data)
         if "hidden_sizes" in data:
             data["hidden_sizes"] = tuple(data["hidden_sizes"])
@@ -255,6 +251,32 @@ class HyperParams:
 
 def field_names() -> list[str]:
     return [f.name for f in dataclasses.fields(Config)]
+
+
+class UnknownFieldError(ValueError, TypeError):
+    """A keyword that is not a Config field (also a TypeError, as Python's own would be)."""
+
+
+_dataclass_init = Config.__init__
+
+
+def check_field_names(names: Any, options: Sequence[str] = ()) -> None:
+    """UnknownFieldError naming the first of `names` that is no Config field (nor option)."""
+    unknown = sorted(set(names) - set(field_names()) - set(options))
+    if unknown:
+        also = f" nor an option ({', '.join(options)})" if options else ""
+        raise UnknownFieldError(
+            f"{unknown[0]}: not a Config field{also}; fields are {field_names()}"
+        )
+
+
+@functools.wraps(_dataclass_init)
+def _checked_init(self, *args: Any, **kwargs: Any) -> None:
+    check_field_names(kwargs)
+    _dataclass_init(self, *args, **kwargs)
+
+
+Config.__init__ = _checked_init
 
 
 def static_field_names() -> list[str]:

@@ -29,9 +29,11 @@ SIMULATORS = ("mjx", "mujoco")
 def _gymnasium():
     try:
         import gymnasium
-    except ModuleNotFoundError:
+        import gymnasium.envs.mujoco.mujoco_env  # noqa: F401  (imageio and the MuJoCo bindings)
+    except ModuleNotFoundError as missing:
         raise ModuleNotFoundError(
-            "simulator: 'mujoco' needs Gymnasium's MuJoCo envs: pip install 'rcpo_jax[mujoco]'"
+            f"simulator: 'mujoco' needs Gymnasium's MuJoCo envs ({missing.name} is missing): "
+            "pip install 'rcpo_jax[mujoco]'"
         ) from None
     return gymnasium
 

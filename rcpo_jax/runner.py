@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib.util
 import itertools
 import json
 import os
@@ -24,7 +25,13 @@ import numpy as np
 from rcpo_jax import progress as progress_lib
 from rcpo_jax.acting import make_env
 from rcpo_jax.compiling import compiled, enable_compilation_cache, member_sharding, state_shapes
-from rcpo_jax.config import Config, field_names, stack_hyperparams, static_field_names
+from rcpo_jax.config import (
+    Config,
+    check_field_names,
+    field_names,
+    stack_hyperparams,
+    static_field_names,
+)
 from rcpo_jax.result import Result, params_of
 from rcpo_jax.rundir import RunDir, to_host
 
@@ -76,6 +83,8 @@ class RunOptions:
             raise ValueError("eval_episodes: must be positive when eval_every is set (got 0)")
         if (self.resume or self.checkpoint_every != 1 or self.tensorboard) and not self.run_dir:
             raise ValueError("run_dir: resume, checkpoint_every and tensorboard need a run_dir")
+        if self.tensorboard and importlib.util.find_spec("tensorboardX") is None:
+            raise ValueError("tensorboard: needs tensorboardX: pip install 'rcpo_jax[tensorboard]'")
         if self.devices is not None and not list(self.devices):
             raise ValueError("devices: must name at least one device")
 
@@ -90,9 +99,8 @@ def check_axes(config: Config, axes: dict[str, Sequence[Any]]) -> list[Config]:
     if not axes:
         raise ValueError("sweep: give at least one axis, e.g. sweep(config, seed=[0, 1, 2])")
     lengths = {}
+    check_field_names(axes, options=[f.name for f in dataclasses.fields(RunOptions)])
     for name, values in axes.items():
-        if name not in field_names():
-            raise ValueError(f"{name}: not a Config field; fields are {field_names()}")
         if name in static_field_names():
             raise ValueError(
                 f"{name}: is a static field (it shapes the program) and cannot be a sweep axis; "

@@ -179,3 +179,13 @@ def test_persistent_compilation_cache_switch(tmp_path):
     )
     assert off.returncode == 0, off.stderr
     assert "CACHE None" in off.stdout
+
+
+def test_cli_vector_sweep_axes_are_checked_against_the_envs_constraints():
+    from rcpo_jax.cli import combine_axes, parse_axes
+
+    config = Config(env="cartpole_position_angle")
+    zipped = parse_axes(["cost_limit=-2:0.05,-1:0.1"], config)
+    assert combine_axes(config, zipped, {}) == {"cost_limit": [(-2.0, 0.05), (-1.0, 0.1)]}
+    with pytest.raises(ValueError, match="cost_limit"):
+        combine_axes(Config(), parse_axes(["cost_limit=-2:0.05,-1:0.1"], Config()), {})

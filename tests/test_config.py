@@ -52,6 +52,11 @@ def test_invalid_field(field, value):
 def test_unknown_field():
     with pytest.raises(ValueError, match="learning_rate: not a Config field"):
         Config().replace(learning_rate=1e-3)
+    # The constructor itself names it too (a ValueError, and a TypeError as Python's own).
+    with pytest.raises(ValueError, match=r"lagrange_lrr: not a Config field; fields are \["):
+        Config(lagrange_lrr=0.1)
+    with pytest.raises(TypeError, match="lagrange_lrr"):
+        Config(lagrange_lrr=0.1)
 
 
 def test_sweep_axis_errors_before_compiling():
@@ -66,6 +71,8 @@ def test_sweep_axis_errors_before_compiling():
         rcpo_jax.sweep(config, seed=3)
     with pytest.raises(ValueError, match="colour: not a Config field"):
         rcpo_jax.sweep(config, colour=[1])
+    with pytest.raises(ValueError, match=r"progres: not a Config field nor an option \(.*progress"):
+        rcpo_jax.sweep(config, seed=[0], progres=True)
 
 
 def test_round_trip_and_preset():

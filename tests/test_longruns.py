@@ -211,3 +211,17 @@ def test_bad_run_options_fail_before_compiling():
         rcpo_jax.train(SMALL, resume=True)
     with pytest.raises(ValueError, match="progress: must be"):
         rcpo_jax.train(SMALL, progress="loud")
+
+
+def test_tensorboard_without_its_extra_fails_before_the_run_dir_exists(tmp_path, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "tensorboardX" else real(name, *a),
+    )
+    with pytest.raises(ValueError, match=r"tensorboard: needs tensorboardX: pip install"):
+        rcpo_jax.train(SMALL, run_dir=str(tmp_path / "tb"), tensorboard=True)
+    assert not (tmp_path / "tb").exists()
