@@ -220,6 +220,7 @@ def main() -> None:
             members.append(
                 {
                     "row": name,
+                    "advantage": advantage,  # the sweep's; `config` below is the base config
                     "seed": axes["seed"][i],
                     "lagrange_lr": axes["lagrange_lr"][i],
                     "pid_kp": axes["pid_kp"][i],

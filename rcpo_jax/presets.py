@@ -53,8 +53,10 @@ PRESETS: dict[str, dict] = {
     ),
     "halfcheetah-seed": _HALFCHEETAH_SEED,
     # Same task, many more envs per member, for throughput. Not tuned: the usual large-batch
-    # PPO settings (Brax's and CleanRL's MuJoCo defaults). No committed run measures how well
-    # it learns yet: `python -m benchmarks.learning --preset halfcheetah-fast` does.
+    # PPO settings (Brax's and CleanRL's MuJoCo defaults). Measured at 1M steps through the
+    # velocity table's PPO row (same dynamics and reward): 6,458 +- 151 on MJX, 3 seeds, CPU
+    # (benchmarks/results/velocity_table-cpu-20261215T070950.json, ...T100205.json); 5M
+    # steps: benchmarks.learning.
     "halfcheetah-fast": {
         **_HALFCHEETAH_SEED,
         "num_envs": 256,
