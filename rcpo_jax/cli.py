@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from rcpo_jax import presets
+from rcpo_jax import envs, presets
 from rcpo_jax.acting import make_env
 from rcpo_jax.config import (
     Config,
@@ -50,6 +50,8 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
         flag = "--" + field.name.replace("_", "-")
         kind = "static" if field.name in static_field_names() else "traced"
         text = f"[{kind}] {help_text[field.name]} (default: {getattr(defaults, field.name)})"
+        if field.name == "env":
+            text += f"; registered: {', '.join(envs.names())}"
         ftype = field_type(field.name)
         if ftype is bool:
             group.add_argument(

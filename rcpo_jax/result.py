@@ -27,7 +27,8 @@ class Result:
 
     `metrics[name]` is `[num_updates]` (train) or `[members, num_updates]` (sweep);
     `params` holds the actor and critic parameters and the observation statistics;
-    `state` the whole final TrainState (None for a Result read back from a run directory).
+    `state` the whole final TrainState (None for a Result read back from a run directory);
+    `run_seconds` the training time after compilation (periodic evaluations left out).
     """
 
     config: Config

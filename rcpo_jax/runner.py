@@ -216,6 +216,7 @@ def run_members(
     evaluations: list[dict[str, Any]] = []
     frozen: set[int] = set()
     chunks = 0
+    eval_seconds = 0.0  # periodic evaluations (and their compilation) are not training time
     start = time.perf_counter()
     try:
         while done < num_updates:
@@ -247,7 +248,9 @@ def run_members(
                 if every and (chunks % every == 0 or done == num_updates):
                     directory.save(done, state, _concat(pieces))
             if options.eval_every and (chunks % options.eval_every == 0 or done == num_updates):
+                eval_start = time.perf_counter()
                 evaluations.append(_evaluate(config, state, members, options.eval_episodes, done))
+                eval_seconds += time.perf_counter() - eval_start
                 if directory:
                     with open(os.path.join(directory.path, "eval.jsonl"), "a") as f:
                         f.write(json.dumps(evaluations[-1]) + "\n")
@@ -255,7 +258,7 @@ def run_members(
             last = {k: v[:, -1] for k, v in metrics.items()}
             if meter:
                 trained = (done - start_update) * config.batch_size * members
-                meter.update(steps, trained / (time.perf_counter() - start), last)
+                meter.update(steps, trained / (time.perf_counter() - start - eval_seconds), last)
             if options.on_chunk:
                 options.on_chunk(steps, metrics)
     finally:
@@ -264,7 +267,7 @@ def run_members(
         if directory:
             directory.close()
     jax.block_until_ready(state)
-    run_seconds = time.perf_counter() - start
+    run_seconds = time.perf_counter() - start - eval_seconds
     if padded != members:
         state = jax.tree.map(lambda x: x[:members], state)
     return Members(

@@ -202,6 +202,22 @@ def test_periodic_evaluation(tmp_path):
     assert len(lines) == 2
 
 
+def test_periodic_evaluation_is_not_counted_as_training_time(monkeypatch):
+    import time
+
+    from rcpo_jax import runner
+
+    def slow_evaluation(config, state, members, num_episodes, done):
+        time.sleep(1.5)
+        return {"update": done, "members": [{}]}
+
+    rcpo_jax.train(SMALL, chunk_updates=5)  # compiled before the timed call
+    monkeypatch.setattr(runner, "_evaluate", slow_evaluation)
+    result = rcpo_jax.train(SMALL, chunk_updates=5, eval_every=1, eval_episodes=1)
+    assert [e["update"] for e in result.evaluations] == [5, 10]
+    assert result.run_seconds < 1.5  # the 3 s of evaluation are left out of steps/s
+
+
 def test_bad_run_options_fail_before_compiling():
     with pytest.raises(ValueError, match="on_divergence: must be"):
         rcpo_jax.train(SMALL, on_divergence="ignore")
