@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import jax
+import numpy as np
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
@@ -47,6 +48,12 @@ def device() -> dict[str, Any]:
         "cpu_count": os.cpu_count(),
         "processor": platform.processor() or platform.machine(),
     }
+
+
+def mean_std(values) -> tuple[float, float]:
+    """Mean and (population) standard deviation of a sequence, as floats."""
+    values = np.asarray(values, np.float64)
+    return float(values.mean()), float(values.std())
 
 
 def timed(fn: Callable[[], Any]) -> tuple[Any, float]:

@@ -109,7 +109,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from benchmarks.common import table, versions, write
+from benchmarks.common import mean_std, table, versions, write
 
 ENV_NAME = "safe_velocity_halfcheetah"
 EPISODE_LENGTH = 1000
@@ -324,11 +324,6 @@ def evaluate(make_policy, params, episodes: int, seed: int) -> dict:
         "eval_run_s": run_s,
     }
     return result
-
-
-def mean_std(values) -> tuple[float, float]:
-    values = np.asarray(values, np.float64)
-    return float(values.mean()), float(values.std())
 
 
 def main() -> None:

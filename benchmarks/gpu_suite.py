@@ -154,11 +154,12 @@ def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None
     os.makedirs(out, exist_ok=True)
     start = time.perf_counter()
     rows = []
-    chosen = [s for s in sections(out, toy) if not only or s[0] in only]
+    every = sections(out, toy)
+    chosen = [s for s in every if not only or s[0] in only]
     # Shares cap each section's part of the budget; when the sections asked for claim less
     # than all of it (one section alone, say), they are scaled up to use the whole budget.
     scale = max(1.0, 1.0 / sum(s[3] for s in chosen)) if chosen else 1.0
-    for name, command, minimum, share in sections(out, toy):
+    for name, command, minimum, share in every:
         left = min(budget - (time.perf_counter() - start), min(1.0, share * scale) * budget)
         if only and name not in only:
             rows.append({"section": name, "status": "not asked for"})

@@ -20,6 +20,7 @@ import numpy as np
 import rcpo_jax
 from benchmarks.common import table, write
 from rcpo_jax.cli import parse_axes
+from rcpo_jax.rundir import holds_run
 
 CURVES = ("timesteps", "episode_return", "episode_cost", "rollout_cost", "lagrange_multiplier")
 
@@ -60,7 +61,7 @@ def run(
     `run_dir` the sweep checkpoints there after every chunk and a later call with the same
     arguments resumes it (its timing then covers only the resumed part: no steps/s).
     """
-    resumed = run_dir is not None and os.path.exists(os.path.join(run_dir, "config.json"))
+    resumed = run_dir is not None and holds_run(run_dir)
     start = time.perf_counter()
     result = rcpo_jax.sweep(
         config,

@@ -27,7 +27,8 @@ import numpy as np
 
 import rcpo_jax
 from benchmarks import train_curves
-from benchmarks.common import table, write
+from benchmarks.common import mean_std, table, write
+from rcpo_jax.rundir import holds_run
 
 # OmniSafe's benchmarks/on-policy/README.md, Table 2, SafetyHalfCheetahVelocity-v1 (1e7 steps,
 # cost limit 25, their CPU runs): (reward mean, std, cost mean, std).
@@ -65,11 +66,6 @@ def sweeps(
             axes["lagrange_lr"].append(row["lagrange_lr"])
             axes["pid_kp"].append(row["pid_kp"])
     return out
-
-
-def mean_std(values) -> tuple[float, float]:
-    values = np.asarray(values, np.float64)
-    return float(values.mean()), float(values.std())
 
 
 def summarize(members: list[dict], row_names) -> list[dict]:
@@ -180,7 +176,7 @@ def main() -> None:
     members, timings = [], []
     for advantage, (names, axes) in sweeps(table_rows, args.seeds, args.first_seed).items():
         run_dir = None if args.run_dir is None else os.path.join(args.run_dir, advantage)
-        resume = run_dir is not None and os.path.exists(os.path.join(run_dir, "config.json"))
+        resume = run_dir is not None and holds_run(run_dir)
         start = time.perf_counter()
         result = rcpo_jax.sweep(
             config.replace(advantage=advantage),

@@ -40,6 +40,11 @@ KEEP_CHECKPOINTS = 2
 FORMAT = "rcpo_jax-checkpoint-1"
 
 
+def holds_run(path: str) -> bool:
+    """Whether `path` is a run directory (it holds a run's config)."""
+    return os.path.exists(os.path.join(path, CONFIG_FILE))
+
+
 class ConfigMismatchError(ValueError):
     """A run directory holds a run of another config."""
 
