@@ -41,7 +41,12 @@ per_constraint_value.__name__ = "number or comma-separated numbers"
 def add_config_flags(parser: argparse.ArgumentParser) -> None:
     """One flag per Config field (default: the preset's or Config's value)."""
     parser.add_argument(
-        "--preset", default=None, choices=presets.names(), help="start from a named preset"
+        "--preset",
+        default=None,
+        choices=presets.names(),
+        help="start from a named preset (default: the --env's own, "
+        + ", ".join(f"{e}: {p}" for e, p in presets.ENV_DEFAULTS.items())
+        + "; other envs: Config's defaults)",
     )
     group = parser.add_argument_group("config fields (static fields shape the program)")
     defaults = Config()
@@ -74,8 +79,17 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(args: argparse.Namespace) -> Config:
-    """The Config the flags describe: preset (or defaults) with the given fields replaced."""
-    base = Config.preset(args.preset) if args.preset else Config()
+    """The Config the flags describe: preset (or defaults) with the given fields replaced.
+
+    Without `--preset`, `--env` starts from that env's preset in `presets.ENV_DEFAULTS`
+    (HalfCheetah's large-batch settings, not CartPole's defaults), and says so on stderr.
+    """
+    preset = args.preset
+    if preset is None and args.env in presets.ENV_DEFAULTS:
+        preset = presets.ENV_DEFAULTS[args.env]
+        if preset != args.env:
+            print(f"--env {args.env}: starting from preset {preset}", file=sys.stderr)
+    base = Config.preset(preset) if preset else Config()
     changes = {
         f.name: getattr(args, f.name)
         for f in dataclasses.fields(Config)

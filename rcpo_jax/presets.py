@@ -86,6 +86,15 @@ PRESETS["halfcheetah-velocity-fast"] = {
 }
 
 
+# What the command line starts from when `--env` is given without `--preset` (Config's own
+# defaults are CartPole's; an env missing here starts from them).
+ENV_DEFAULTS: dict[str, str] = {
+    "cartpole": "cartpole",
+    "halfcheetah": "halfcheetah-fast",
+    "halfcheetah_velocity": "halfcheetah-velocity-fast",
+}
+
+
 def names() -> list[str]:
     """The preset names."""
     return sorted(PRESETS)

@@ -24,7 +24,9 @@ def format_range(values: np.ndarray, fmt: str) -> str:
 
 
 class ProgressTable:
-    """One printed row per chunk: steps, steps/s, and the latest return, cost and multiplier."""
+    """One printed row per chunk: steps, steps/s, the latest episodes' return and cost sum, the
+    constraint estimate C that the multiplier compares with the limit (after every rollout with
+    `constraint_estimate="rollout"`, '-' where the chunk's last update had none), and lambda."""
 
     def __init__(self, total: int, members: int, initial: int = 0, stream=None):
         self.stream = stream or sys.stdout
@@ -33,7 +35,10 @@ class ProgressTable:
         print(f"training {who}, {total:,} steps each (whole rollouts)", file=self.stream)
         if initial:
             print(f"resumed at {initial:,} steps", file=self.stream)
-        head = f"{'steps':>12} {'%':>4} {'steps/s':>9} {'return':>17} {'cost':>19} {'lambda':>19}"
+        head = (
+            f"{'steps':>12} {'%':>4} {'steps/s':>9} {'return':>17} {'episode cost':>19} "
+            f"{'C':>19} {'lambda':>19}"
+        )
         print(head, file=self.stream, flush=True)
 
     def update(self, timesteps: int, steps_per_second: float, last: dict[str, np.ndarray]):
@@ -41,6 +46,7 @@ class ProgressTable:
             f"{timesteps:>12,} {100 * timesteps / self.total:>4.0f} {steps_per_second:>9,.0f} "
             f"{format_range(last['episode_return'], '.1f'):>17} "
             f"{format_range(last['episode_cost'], '.3f'):>19} "
+            f"{format_range(last['constraint'], '.4g'):>19} "
             f"{format_range(last['lagrange_multiplier'], '.4g'):>19}",
             file=self.stream,
             flush=True,
@@ -72,6 +78,7 @@ class ProgressBar:
         self.bar.set_postfix_str(
             f"return {format_range(last['episode_return'], '.1f')} "
             f"cost {format_range(last['episode_cost'], '.3f')} "
+            f"C {format_range(last['constraint'], '.3g')} "
             f"lambda {format_range(last['lagrange_multiplier'], '.3g')}"
         )
 

@@ -189,3 +189,38 @@ def test_cli_vector_sweep_axes_are_checked_against_the_envs_constraints():
     assert combine_axes(config, zipped, {}) == {"cost_limit": [(-2.0, 0.05), (-1.0, 0.1)]}
     with pytest.raises(ValueError, match="cost_limit"):
         combine_axes(Config(), parse_axes(["cost_limit=-2:0.05,-1:0.1"], Config()), {})
+
+
+def test_cli_env_without_preset_starts_from_the_envs_preset(capsys):
+    from rcpo_jax import presets
+    from rcpo_jax.cli import build_parser, config_from_args
+
+    parser = build_parser()
+    config = config_from_args(
+        parser.parse_args(["train", "--env", "halfcheetah", "--num-envs", "8"])
+    )
+    assert config == Config.preset("halfcheetah-fast", num_envs=8)
+    assert "starting from preset halfcheetah-fast" in capsys.readouterr().err
+    # An explicit preset wins, and CartPole (Config's defaults) says nothing.
+    args = parser.parse_args(["train", "--env", "halfcheetah", "--preset", "halfcheetah-seed"])
+    assert config_from_args(args) == Config.preset("halfcheetah-seed")
+    assert config_from_args(parser.parse_args(["train", "--env", "cartpole"])) == Config()
+    assert config_from_args(parser.parse_args(["train"])) == Config()
+    assert capsys.readouterr().err == ""
+    assert set(presets.ENV_DEFAULTS.values()) <= set(presets.names())
+
+
+def test_progress_table_shows_the_constraint_estimate_before_any_episode_ends():
+    import io
+
+    from rcpo_jax.progress import ProgressTable
+
+    out = io.StringIO()
+    table = ProgressTable(total=1000, members=2, stream=out)
+    nan = np.full(2, np.nan)
+    table.update(500, 123.0, {"episode_return": nan, "episode_cost": nan,
+                              "constraint": np.array([0.61, 0.64]),
+                              "lagrange_multiplier": np.array([0.0, 0.05])})  # fmt: skip
+    head, row = out.getvalue().splitlines()[1:]
+    assert head.split()[-2:] == ["C", "lambda"] and "episode cost" in head
+    assert row.split() == ["500", "50", "123", "-", "-", "0.61..0.64", "0..0.05"]
