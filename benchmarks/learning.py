@@ -3,6 +3,7 @@
     python -m benchmarks.learning --preset halfcheetah-seed --seeds 3 --steps 1000000
     python -m benchmarks.learning --preset halfcheetah-seed --seeds 3 --figure   # + seed figure
     python -m benchmarks.learning --preset halfcheetah-fast --steps 5000000 --run-dir DIR
+    python -m benchmarks.learning ... --seeds 1 --first-seed 2   # seed 2 alone (a later run)
 
 Every member trains for `--steps` environment steps in one vmapped sweep; after training each
 is evaluated on `--eval-episodes` fresh episodes with the deterministic policy (per-episode
@@ -25,9 +26,11 @@ from benchmarks.seed_figures import plot_seed_figure
 FIGURE_LAMBDAS = (1e-5, 0.1, 1.0, 10.0, 100.0)
 
 
-def members(seeds: int, figure: bool, figure_seeds: int, rcpo_lrs) -> dict[str, list]:
-    """Plain-PPO seeds first, then (with `figure`) fixed lambdas and RCPO members."""
-    rows = [(s, 0.0, 0.0) for s in range(seeds)]
+def members(
+    seeds: int, figure: bool, figure_seeds: int, rcpo_lrs, first_seed: int = 0
+) -> dict[str, list]:
+    """Plain-PPO seeds first (`first_seed` on), then (with `figure`) fixed lambdas and RCPO."""
+    rows = [(s, 0.0, 0.0) for s in range(first_seed, first_seed + seeds)]
     if figure:
         rows += [(s, lam, 0.0) for lam in FIGURE_LAMBDAS for s in range(figure_seeds)]
         rows += [(s, 0.0, lr) for lr in rcpo_lrs for s in range(figure_seeds)]
@@ -39,6 +42,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="halfcheetah-seed")
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument(
+        "--first-seed", type=int, default=0, help="plain-PPO seeds are FIRST..FIRST+SEEDS-1"
+    )
     parser.add_argument("--steps", type=int, default=None, help="env steps per member")
     parser.add_argument("--figure", action="store_true", help="add the seed figure's members")
     parser.add_argument("--figure-seeds", type=int, default=1)
@@ -53,7 +59,7 @@ def main() -> None:
     config = train_curves.parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
     if args.steps is not None:
         config = config.replace(total_timesteps=args.steps)
-    axes = members(args.seeds, args.figure, args.figure_seeds, args.rcpo_lr)
+    axes = members(args.seeds, args.figure, args.figure_seeds, args.rcpo_lr, args.first_seed)
     path, _ = train_curves.run(
         args.preset,
         config,
