@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from rcpo_jax import envs, presets
+from rcpo_jax import envs, presets, rundir
 from rcpo_jax.acting import make_env
 from rcpo_jax.config import (
     Config,
@@ -84,12 +84,24 @@ def config_from_args(args: argparse.Namespace) -> Config:
     Without `--preset`, `--env` starts from that env's preset in `presets.ENV_DEFAULTS`
     (HalfCheetah's large-batch settings, not CartPole's defaults), and says so on stderr.
     """
+    saved = saved_run(args)
+    if saved is not None and args.preset is None:  # --resume alone continues the saved config
+        base = Config.from_dict(saved["config"])
+        return base.replace(**_given_fields(args))
     preset = args.preset
     if preset is None and args.env in presets.ENV_DEFAULTS:
         preset = presets.ENV_DEFAULTS[args.env]
         if preset != args.env:
-            print(f"--env {args.env}: starting from preset {preset}", file=sys.stderr)
+            note = f"--env {args.env}: starting from preset {preset}"
+            if not Config.preset(preset).lagrange_lr and args.lagrange_lr is None:
+                note += " (lagrange_lr 0: lambda stays fixed; pass --lagrange-lr for RCPO)"
+            print(note, file=sys.stderr)
     base = Config.preset(preset) if preset else Config()
+    return base.replace(**_given_fields(args))
+
+
+def _given_fields(args: argparse.Namespace) -> dict[str, Any]:
+    """The Config fields given as flags."""
     changes = {
         f.name: getattr(args, f.name)
         for f in dataclasses.fields(Config)
@@ -97,7 +109,26 @@ def config_from_args(args: argparse.Namespace) -> Config:
     }
     if "hidden_sizes" in changes:
         changes["hidden_sizes"] = tuple(changes["hidden_sizes"])
-    return base.replace(**changes)
+    return changes
+
+
+def saved_run(args: argparse.Namespace) -> dict[str, Any] | None:
+    """With `--resume`, the config and axes saved in `--run-dir` (None without a readable run).
+
+    A resumed run starts from them, so `--resume` alone continues it; flags given beside it
+    (a larger `--total-timesteps`) change the saved values, `--preset` starts over from the
+    preset as a new run would (the run directory then checks that the two agree).
+    """
+    run_dir = getattr(args, "run_dir", None)
+    if not getattr(args, "resume", False) or not run_dir or not rundir.holds_run(run_dir):
+        return None
+    try:
+        with open(os.path.join(run_dir, rundir.CONFIG_FILE)) as f:
+            saved = json.load(f)
+        saved["config"]
+    except (OSError, json.JSONDecodeError, KeyError, TypeError):
+        return None  # the run directory itself reports an unreadable config
+    return saved
 
 
 def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[str, list[Any]]:
@@ -213,6 +244,15 @@ def check_new_path(flag: str, path: str | None) -> None:
         raise PermissionError(f"{flag}: the folder {parent} is not writable")
 
 
+def _axis_spec(name: str, values: list) -> str:
+    """A saved sweep axis as the `--sweep NAME=V1,V2` text that gives it back."""
+
+    def one(v):
+        return ":".join(repr(x) for x in v) if isinstance(v, list) else repr(v)
+
+    return f"{name}={','.join(one(v) for v in values)}"
+
+
 def _add_run_flags(p: argparse.ArgumentParser, sweep: bool) -> None:
     add_config_flags(p)
     g = p.add_argument_group("running")
@@ -223,7 +263,8 @@ def _add_run_flags(p: argparse.ArgumentParser, sweep: bool) -> None:
     g.add_argument(
         "--resume",
         action="store_true",
-        help="continue the run in --run-dir (a larger --total-timesteps extends a finished run)",
+        help="continue the run in --run-dir with its saved config (and sweep axes); flags given "
+        "beside it change those (a larger --total-timesteps extends a finished run)",
     )
     g.add_argument("--checkpoint-every", type=int, default=1, help="chunks between checkpoints")
     g.add_argument("--tensorboard", action="store_true", help="also write TensorBoard events")
@@ -276,6 +317,24 @@ class UsageError(ValueError):
     """Bad input on the command line."""
 
 
+def _unrecognized(parser: argparse.ArgumentParser, command: str, unknown: list[str]) -> str:
+    """What `unknown` arguments of `command` are, with the nearest known flags."""
+    import difflib
+
+    sub = parser.commands[command]
+    known = [o for a in sub._actions for o in a.option_strings if o.startswith("--")]
+    text = f"unrecognized arguments: {' '.join(unknown)}"
+    near = [
+        m
+        for flag in unknown
+        if flag.startswith("--")
+        for m in difflib.get_close_matches(flag.split("=")[0], known, n=1)
+    ]
+    if near:
+        text += f"; did you mean {' / '.join(dict.fromkeys(near))}?"
+    return f"{text} (see {sub.prog} --help)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="python -m rcpo_jax",
@@ -288,6 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
         "be named with --env and a policy saved with one can be evaluated."
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser.commands = sub.choices  # name -> its parser (for the unrecognized-flag hint)
     _add_run_flags(sub.add_parser("train", help="train one agent"), sweep=False)
     _add_run_flags(sub.add_parser("sweep", help="train a vmapped sweep"), sweep=True)
     about = (
@@ -316,10 +376,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--simulator",
         choices=SIMULATORS,
         default="mjx",
-        help="mjx (the training simulator) or mujoco (MuJoCo C via Gymnasium; halfcheetah envs)",
+        help="mjx: the env as trained (MJX for halfcheetah envs, JAX for the others); mujoco: "
+        "MuJoCo C via Gymnasium (halfcheetah envs)",
     )
     p = sub.add_parser("plot", help="plot return, cost and lambda of a run directory")
-    p.add_argument("--run-dir", required=True)
+    p.add_argument("--run-dir", required=True, help="a run directory (train/sweep --run-dir)")
     p.add_argument("--out", required=True, help="PNG path (must not exist)")
     p = sub.add_parser("render", help="render a saved policy's episode to a GIF")
     _add_source_flags(p)
@@ -345,6 +406,9 @@ def _train(args) -> int:
     config = config_from_args(args)
     axes = None
     if args.command == "sweep":
+        saved = saved_run(args)
+        if not args.sweep and not args.grid and saved and saved.get("axes"):
+            args.sweep = [_axis_spec(name, values) for name, values in saved["axes"].items()]
         if not args.sweep and not args.grid:
             raise UsageError("--sweep/--grid: give at least one axis, e.g. --sweep seed=0,1,2")
         zipped = parse_axes(args.sweep, config)
@@ -427,7 +491,8 @@ def _dispatch(args) -> int:
             args.seed,
             simulator=args.simulator,
         )
-        print(json.dumps({"simulator": args.simulator, **stats}, indent=1))
+        where = {"env": policy.config.env, "member": policy.member, "simulator": args.simulator}
+        print(json.dumps({**where, **stats}, indent=1))
         return 0
     if args.command == "plot":
         from rcpo_jax.rundir import load_run
@@ -493,7 +558,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = [a for a in argv if a != "--debug"]
     try:
         argv = _import_user_code(argv)
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:
+            raise UsageError(_unrecognized(parser, args.command, unknown))
         with warnings.catch_warnings():
             if not debug:
                 warnings.showwarning = _show_warning

@@ -45,7 +45,7 @@ class ProgressTable:
         print(
             f"{timesteps:>12,} {100 * timesteps / self.total:>4.0f} {steps_per_second:>9,.0f} "
             f"{format_range(last['episode_return'], '.1f'):>17} "
-            f"{format_range(last['episode_cost'], '.3f'):>19} "
+            f"{format_range(last['episode_cost'], '.4g'):>19} "
             f"{format_range(last['constraint'], '.4g'):>19} "
             f"{format_range(last['lagrange_multiplier'], '.4g'):>19}",
             file=self.stream,
@@ -77,8 +77,8 @@ class ProgressBar:
         self.done = timesteps
         self.bar.set_postfix_str(
             f"return {format_range(last['episode_return'], '.1f')} "
-            f"cost {format_range(last['episode_cost'], '.3f')} "
-            f"C {format_range(last['constraint'], '.3g')} "
+            f"cost {format_range(last['episode_cost'], '.4g')} "
+            f"C {format_range(last['constraint'], '.4g')} "
             f"lambda {format_range(last['lagrange_multiplier'], '.3g')}"
         )
 

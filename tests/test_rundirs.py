@@ -376,3 +376,32 @@ def test_the_same_bad_inputs_raise_typed_exceptions_through_the_api(runs):
         with pytest.raises(kind, match=None) as info:
             call()
         assert text in str(info.value), (text, str(info.value))
+
+
+def test_cli_resume_alone_continues_the_saved_config_and_sweep_axes(runs, capsys):
+    # A finished run resumed trains and compiles nothing; no config flag is repeated.
+    assert main(["train", "--run-dir", str(runs / "run"), "--resume", "--quiet"]) == 0
+    assert main(["sweep", "--run-dir", str(runs / "sweep"), "--resume", "--quiet"]) == 0
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_saved_sweep_axes_round_trip_through_the_sweep_flag():
+    from rcpo_jax.cli import _axis_spec, parse_axes
+
+    config = Config(env="cartpole_position_angle")
+    spec = _axis_spec("cost_limit", [[-2.0, 0.05], [-1.0, 0.1]])
+    assert parse_axes([spec], config) == {"cost_limit": [(-2.0, 0.05), (-1.0, 0.1)]}
+    assert parse_axes([_axis_spec("seed", [0, 1])], config) == {"seed": [0, 1]}
+
+
+def test_unknown_flag_names_the_nearest_flag_and_the_commands_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "--lagrange-rl", "0.1"])
+    err = capsys.readouterr().err
+    assert "did you mean --lagrange-lr?" in err and "python -m rcpo_jax train --help" in err
+
+
+def test_cli_eval_names_the_env_and_member(runs, capsys):
+    assert main(["eval", "--run-dir", str(runs / "sweep"), "--member", "1", "--episodes", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["env"] == "cartpole" and out["member"] == 1 and out["simulator"] == "mjx"

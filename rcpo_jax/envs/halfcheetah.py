@@ -40,7 +40,8 @@ def _mujoco():
         import mujoco
     except ModuleNotFoundError:
         raise ModuleNotFoundError(
-            "env: halfcheetah needs MuJoCo and MJX: pip install 'rcpo_jax[mujoco]'"
+            "env: halfcheetah needs MuJoCo and MJX: pip install 'rcpo_jax[mujoco]' "
+            "(in a clone of the repository: scripts/setup.sh mujoco)"
         ) from None
     with contextlib.redirect_stdout(io.StringIO()):
         # MJX prints "Failed to import warp" when the optional Warp backend is absent;
