@@ -132,6 +132,9 @@ def plot_panels(
 def plot(result: Any, path: str, *, overwrite: bool = False) -> str:
     """Return, cost (cost limit dashed) and lambda of a train or sweep Result, as a PNG.
 
+    Before any episode has ended, the rollouts' per-step reward and cost stand in for the
+    episodes' return and cost (the panel titles say which).
+
     With several constraints, one row of panels per constraint, each with its own limit.
     """
     m = result.metrics
@@ -141,19 +144,24 @@ def plot(result: Any, path: str, *, overwrite: bool = False) -> str:
         for c in map(result.member_config, range(result.num_members))
     ]
     num_costs = result.config.num_costs
-    cost = np.asarray(m["episode_cost"])
+    # A run shorter than an episode (HalfCheetah's 1000 steps) has no episode totals yet:
+    # its rollouts' per-step means are shown instead, and the panel says so.
+    episodes = bool(np.isfinite(np.asarray(m["episode_return"])).any())
+    source = "episodes" if episodes else "rollouts"
+    ret = m["episode_return"] if episodes else m["rollout_reward"]
+    cost = np.asarray(m["episode_cost"] if episodes else m["rollout_cost"])
     lam = np.asarray(m["lagrange_multiplier"])
     if num_costs == 1:
         cost, lam = cost[..., None], lam[..., None]
     rows, panel_limits = [], {}
     for i in range(num_costs):
-        name = "per-step cost (episodes)" + (f", constraint {i + 1}" if num_costs > 1 else "")
+        name = f"per-step cost ({source})" + (f", constraint {i + 1}" if num_costs > 1 else "")
         same = {float(lim[i]) for lim in limits}
         if len(same) == 1:
             panel_limits[name] = same.pop()
         rows.append(
             [
-                ("episode return", m["episode_return"]),
+                ("episode return" if episodes else "per-step reward (rollouts)", ret),
                 (name, cost[..., i]),
                 ("lambda" + (f" {i + 1}" if num_costs > 1 else ""), lam[..., i]),
             ]

@@ -224,3 +224,23 @@ def test_progress_table_shows_the_constraint_estimate_before_any_episode_ends():
     head, row = out.getvalue().splitlines()[1:]
     assert head.split()[-2:] == ["C", "lambda"] and "episode cost" in head
     assert row.split() == ["500", "50", "123", "-", "-", "0.61..0.64", "0..0.05"]
+
+
+def test_plot_of_a_run_shorter_than_an_episode_shows_the_rollouts(monkeypatch, tmp_path):
+    import copy
+
+    result = rcpo_jax.train(TINY)
+    titles = {}
+
+    def capture(timesteps, rows, labels, path, **kwargs):
+        titles[path] = [name for row in rows for name, _ in row]
+        return path
+
+    monkeypatch.setattr(rcpo_jax.plotting, "plot_panels", capture)
+    rcpo_jax.plot(result, "episodes.png")
+    short = copy.copy(result)
+    short.metrics = {**result.metrics, "episode_return": np.full_like(
+        np.asarray(result.metrics["episode_return"]), np.nan)}  # fmt: skip
+    rcpo_jax.plot(short, "rollouts.png")
+    assert titles["episodes.png"][:2] == ["episode return", "per-step cost (episodes)"]
+    assert titles["rollouts.png"][:2] == ["per-step reward (rollouts)", "per-step cost (rollouts)"]
