@@ -1,13 +1,15 @@
 """The issue's HalfCheetah goals, checked from a `learning --figure` JSON, as markdown.
 
     python -m benchmarks.halfcheetah_report benchmarks/results/learning-halfcheetah-seed-....json
+    python -m benchmarks.halfcheetah_report --goal 7000 --seed-floor 0 learning-...-fast-....json
 
 Per member group (plain PPO seeds, each fixed lambda, RCPO per lr): deterministic evaluation
 return and torque (mean over episodes and members), the training torque over the last 10% of
 training (the mean of the recorded curve points there: the JSON keeps about 200 points of
 each curve, evenly spaced), the final lambda. Then the goals: plain PPO's seed mean >= 5,800
 with every seed >= 4,500; RCPO's last-10% torque in [0.20, 0.27] and its return at least that
-of the best fixed lambda whose evaluation torque meets the limit.
+of the best fixed lambda whose evaluation torque meets the limit. `--goal` and `--seed-floor`
+set the plain-PPO goal (the issue's other one: `halfcheetah-fast` at 5M steps, mean >= 7,000).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from rcpo_jax.config import Config
 from rcpo_jax.plotting import group_labels
 
 
-def report(path: str) -> str:
+def report(path: str, goal: float = 5800, seed_floor: float = 4500) -> str:
     with open(path) as f:
         data = json.load(f)
     config = Config.from_dict(data["config"])
@@ -58,10 +60,11 @@ def report(path: str) -> str:
     out = ["\n".join(lines), ""]
     if ppo is not None:
         each = ", ".join(f"{r:,.0f}" for r in ppo["ret"])
-        ok = ppo["ret"].mean() >= 5800 and ppo["ret"].min() >= 4500
+        ok = ppo["ret"].mean() >= goal and ppo["ret"].min() >= seed_floor
+        floor = f" with every seed >= {seed_floor:,.0f}" if seed_floor > 0 else ""
         out.append(
-            f"- plain PPO: seed mean {ppo['ret'].mean():,.0f} (seeds: {each}); goal >= 5,800 "
-            f"with every seed >= 4,500: {'met' if ok else 'missed'}"
+            f"- plain PPO: seed mean {ppo['ret'].mean():,.0f} (seeds: {each}); goal >= "
+            f"{goal:,.0f}{floor}: {'met' if ok else 'missed'}"
         )
     fixed_ok = [
         (g["ret"].mean(), k)
@@ -90,7 +93,10 @@ def report(path: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("json")
-    print(report(parser.parse_args().json))
+    parser.add_argument("--goal", type=float, default=5800, help="plain PPO's seed-mean goal")
+    parser.add_argument("--seed-floor", type=float, default=4500, help="every seed's (0: none)")
+    args = parser.parse_args()
+    print(report(args.json, args.goal, args.seed_floor))
 
 
 if __name__ == "__main__":

@@ -121,3 +121,30 @@ def test_velocity_table_merges_a_rows_seeds_across_files(tmp_path):
         velocity_table.markdown(paths[:3])
     with pytest.raises(ValueError, match="differ in config, steps or device"):
         velocity_table.markdown([paths[0], paths[3]])
+
+
+def test_halfcheetah_report_checks_the_plain_ppo_goal_it_is_given(tmp_path):
+    from benchmarks.halfcheetah_report import report
+    from rcpo_jax import Config
+
+    returns = [7400.0, 7100.0, 6900.0]
+    data = {
+        "config": Config.preset("halfcheetah-fast").to_dict(),
+        "axes": {"seed": [0, 1, 2], "lagrange_init": [0.0] * 3, "lagrange_lr": [0.0] * 3},
+        "final": [
+            {
+                "eval_return_mean": r,
+                "eval_return_std": 10.0,
+                "eval_cost_per_step_mean": 0.6,
+                "lambda": 0.0,
+            }
+            for r in returns
+        ],  # fmt: skip
+        "curves": {"timesteps": [[0, 50, 100]] * 3, "rollout_cost": [[0.5, 0.6, 0.7]] * 3},
+    }
+    path = tmp_path / "learning.json"
+    path.write_text(json.dumps(data))
+    text = report(str(path), goal=7000, seed_floor=0)
+    assert "seed mean 7,133 (seeds: 7,400, 7,100, 6,900); goal >= 7,000: met" in text
+    assert "| fixed lambda=0 | 3 | 7,133 ± 205 | 0.600 | 0.700 |" in text
+    assert "every seed >= 7,000: missed" in report(str(path), goal=7000, seed_floor=7000)
