@@ -5,8 +5,9 @@
 
 Per member group (plain PPO seeds, each fixed lambda, RCPO per lr): deterministic evaluation
 return and torque (mean over episodes and members), the training torque over the last 10% of
-training (the mean of the recorded curve points there: the JSON keeps about 200 points of
-each curve, evenly spaced), the final lambda. Then the goals: plain PPO's seed mean >= 5,800
+training (every update's, `rollout_cost_last10pct`; in older JSONs, which lack it, the mean of
+the recorded curve points there: the curves keep about 200 evenly spaced points), the final
+lambda. Then the goals: plain PPO's seed mean >= 5,800
 with every seed >= 4,500; RCPO's last-10% torque in [0.20, 0.27] and its return at least that
 of the best fixed lambda whose evaluation torque meets the limit. `--goal` and `--seed-floor`
 set the plain-PPO goal (the issue's other one: `halfcheetah-fast` at 5M steps, mean >= 7,000).
@@ -33,7 +34,12 @@ def report(path: str, goal: float = 5800, seed_floor: float = 4500) -> str:
     steps = np.asarray(data["curves"]["timesteps"], np.float64)
     torque = np.asarray(data["curves"]["rollout_cost"], np.float64)
     tail = steps >= 0.9 * steps[:, -1:]
-    last10 = np.array([torque[i][tail[i]].mean() for i in range(len(rows))])
+    last10 = np.array(
+        [  # every update's rollout torque where the JSON has it, else the thinned curve's
+            rows[i].get("rollout_cost_last10pct", torque[i][tail[i]].mean())
+            for i in range(len(rows))
+        ]
+    )
     lines = [
         f"| member | seeds | return (eval) | torque (eval) | torque, last 10% of training "
         f"| final lambda | torque <= {limit:g}? |",

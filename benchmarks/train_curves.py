@@ -86,7 +86,11 @@ def run(
                 **{k: v[i] for k, v in result.axes.items()},
                 "train_return": float(m["episode_return"][-1]),
                 "train_cost": float(m["episode_cost"][-1]),
-                "rollout_cost_last10": float(np.mean(m["rollout_cost"][-10:])),
+                "rollout_cost_last10": float(np.mean(m["rollout_cost"][-10:])),  # updates
+                # The last 10% of training's updates, every one (the curves are thinned).
+                "rollout_cost_last10pct": float(
+                    np.mean(m["rollout_cost"][-max(1, len(m["rollout_cost"]) // 10) :])
+                ),
                 "lambda": float(m["lagrange_multiplier"][-1]),
                 **{f"eval_{k}": v for k, v in evals[i].items() if k != "episodes"},
             }

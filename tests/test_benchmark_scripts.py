@@ -148,3 +148,8 @@ def test_halfcheetah_report_checks_the_plain_ppo_goal_it_is_given(tmp_path):
     assert "seed mean 7,133 (seeds: 7,400, 7,100, 6,900); goal >= 7,000: met" in text
     assert "| fixed lambda=0 | 3 | 7,133 ± 205 | 0.600 | 0.700 |" in text
     assert "every seed >= 7,000: missed" in report(str(path), goal=7000, seed_floor=7000)
+    # Every update's last-10% torque, where the JSON has it, wins over the thinned curve's.
+    for row in data["final"]:
+        row["rollout_cost_last10pct"] = 0.65
+    path.write_text(json.dumps(data))
+    assert "| 7,133 ± 205 | 0.600 | 0.650 |" in report(str(path), goal=7000, seed_floor=0)
