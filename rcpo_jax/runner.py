@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rcpo_jax import presets
 from rcpo_jax import progress as progress_lib
 from rcpo_jax.acting import make_env
 from rcpo_jax.compiling import compiled, enable_compilation_cache, member_sharding, state_shapes
@@ -163,6 +164,18 @@ class Members:
     evaluations: list
 
 
+def cartpole_defaults_note(config: Config) -> str | None:
+    """A note when an env with a preset of its own runs with every other field at Config's
+    defaults, which are CartPole's (`Config(env="halfcheetah")`); None otherwise."""
+    preset = presets.ENV_DEFAULTS.get(config.env)
+    if preset in (None, config.env) or config != Config(env=config.env):
+        return None
+    return (
+        f"env: {config.env} with Config's defaults, which are CartPole's (8 envs x 128 steps, "
+        f"64x64 tanh); Config.preset({preset!r}) is this env's starting point"
+    )
+
+
 def run_members(
     config: Config,
     configs: Sequence[Config],
@@ -173,6 +186,9 @@ def run_members(
     num_updates = config.num_updates
     options.validate(num_updates)
     make_env(config)  # a missing extra (MuJoCo for HalfCheetah) fails here, before compiling
+    note = cartpole_defaults_note(config)
+    if note:
+        warnings.warn(note, stacklevel=3)
     chunk = options.chunk_updates or default_chunk_updates(num_updates)
     directory = (
         RunDir(

@@ -81,3 +81,14 @@ def test_round_trip_and_preset():
     assert Config.from_dict(config.to_dict()) == config
     with pytest.raises(ValueError, match="preset: must be one of"):
         Config.preset("mars")
+
+
+def test_an_env_with_its_own_preset_on_cartpoles_defaults_is_pointed_to_it():
+    from rcpo_jax.runner import cartpole_defaults_note
+
+    note = cartpole_defaults_note(Config(env="halfcheetah"))
+    assert "Config.preset('halfcheetah-fast')" in note and "CartPole's" in note
+    assert cartpole_defaults_note(Config(env="halfcheetah", num_envs=64)) is None
+    assert cartpole_defaults_note(Config.preset("halfcheetah-seed")) is None
+    assert cartpole_defaults_note(Config()) is None
+    assert cartpole_defaults_note(Config(env="cartpole_position_angle")) is None
