@@ -55,8 +55,8 @@ PRESETS: dict[str, dict] = {
     # Same task, many more envs per member, for throughput. Not tuned: the usual large-batch
     # PPO settings (Brax's and CleanRL's MuJoCo defaults). Measured at 1M steps through the
     # velocity table's PPO row (same dynamics and reward): 6,458 +- 151 on MJX, 3 seeds, CPU
-    # (benchmarks/results/velocity_table-cpu-20261215T070950.json, ...T100205.json); 5M
-    # steps: benchmarks.learning.
+    # (benchmarks/results/velocity_table-cpu-20261215T070950.json, ...T100205.json); at 5M
+    # steps 7,460 +- 26, 3 seeds, CPU (learning-halfcheetah-fast-cpu-20261215T224323.json).
     "halfcheetah-fast": {
         **_HALFCHEETAH_SEED,
         "num_envs": 256,
