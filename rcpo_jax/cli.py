@@ -78,25 +78,25 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
             group.add_argument(flag, dest=field.name, default=None, type=ftype, help=text)
 
 
-def config_from_args(args: argparse.Namespace) -> Config:
+def config_from_args(args: argparse.Namespace, saved: dict[str, Any] | None = None) -> Config:
     """The Config the flags describe: preset (or defaults) with the given fields replaced.
 
     Without `--preset`, `--env` starts from that env's preset in `presets.ENV_DEFAULTS`
     (HalfCheetah's large-batch settings, not CartPole's defaults), and says so on stderr.
+    `saved` (from `saved_run`) is the base instead when no `--preset` is given.
     """
-    saved = saved_run(args)
-    if saved is not None and args.preset is None:  # --resume alone continues the saved config
-        base = Config.from_dict(saved["config"])
-        return base.replace(**_given_fields(args))
     preset = args.preset
-    if preset is None and args.env in presets.ENV_DEFAULTS:
-        preset = presets.ENV_DEFAULTS[args.env]
-        if preset != args.env:
-            note = f"--env {args.env}: starting from preset {preset}"
-            if not Config.preset(preset).lagrange_lr and args.lagrange_lr is None:
-                note += " (lagrange_lr 0: lambda stays fixed; pass --lagrange-lr for RCPO)"
-            print(note, file=sys.stderr)
-    base = Config.preset(preset) if preset else Config()
+    if saved is not None and preset is None:  # --resume alone continues the saved config
+        base = Config.from_dict(saved["config"])
+    else:
+        if preset is None and args.env in presets.ENV_DEFAULTS:
+            preset = presets.ENV_DEFAULTS[args.env]
+            if preset != args.env:
+                note = f"--env {args.env}: starting from preset {preset}"
+                if not Config.preset(preset).lagrange_lr and args.lagrange_lr is None:
+                    note += " (lagrange_lr 0: lambda stays fixed; pass --lagrange-lr for RCPO)"
+                print(note, file=sys.stderr)
+        base = Config.preset(preset) if preset else Config()
     return base.replace(**_given_fields(args))
 
 
@@ -119,16 +119,12 @@ def saved_run(args: argparse.Namespace) -> dict[str, Any] | None:
     (a larger `--total-timesteps`) change the saved values, `--preset` starts over from the
     preset as a new run would (the run directory then checks that the two agree).
     """
-    run_dir = getattr(args, "run_dir", None)
-    if not getattr(args, "resume", False) or not run_dir or not rundir.holds_run(run_dir):
+    if not args.resume or not args.run_dir or not rundir.holds_run(args.run_dir):
         return None
     try:
-        with open(os.path.join(run_dir, rundir.CONFIG_FILE)) as f:
-            saved = json.load(f)
-        saved["config"]
-    except (OSError, json.JSONDecodeError, KeyError, TypeError):
-        return None  # the run directory itself reports an unreadable config
-    return saved
+        return rundir.read_saved(args.run_dir)
+    except rundir.CheckpointError:
+        return None  # the run directory reports it when the run starts, with the same message
 
 
 def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[str, list[Any]]:
@@ -403,10 +399,10 @@ def _policy_from(args):
 def _train(args) -> int:
     from rcpo_jax import runner
 
-    config = config_from_args(args)
+    saved = saved_run(args)
+    config = config_from_args(args, saved)
     axes = None
     if args.command == "sweep":
-        saved = saved_run(args)
         if not args.sweep and not args.grid and saved and saved.get("axes"):
             args.sweep = [_axis_spec(name, values) for name, values in saved["axes"].items()]
         if not args.sweep and not args.grid:

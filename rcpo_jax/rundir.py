@@ -102,6 +102,21 @@ def to_host(tree: Any) -> Any:
     return jax.tree.map(np.asarray, tree)
 
 
+def read_saved(path: str) -> dict[str, Any]:
+    """The config and sweep axes saved in run directory `path` (its `config.json`)."""
+    config_path = os.path.join(path, CONFIG_FILE)
+    try:
+        with open(config_path) as f:
+            saved = json.load(f)
+        saved["config"]
+    except (json.JSONDecodeError, KeyError, TypeError) as err:
+        raise CheckpointError(
+            f"run_dir: {config_path} cannot be read ({err}); the run's config is lost, "
+            "so it cannot be resumed: start a new run directory"
+        ) from None
+    return saved
+
+
 class RunDir:
     """Owns one run directory; see the module docstring for the layout."""
 
@@ -153,15 +168,7 @@ class RunDir:
             self.writer = SummaryWriter(os.path.join(self.path, "tensorboard"))
 
     def _check_saved(self, config_path: str) -> None:
-        try:
-            with open(config_path) as f:
-                saved = json.load(f)
-            saved["config"]
-        except (json.JSONDecodeError, KeyError, TypeError) as err:
-            raise CheckpointError(
-                f"run_dir: {config_path} cannot be read ({err}); the run's config is lost, "
-                "so it cannot be resumed: start a new run directory"
-            ) from None
+        saved = read_saved(self.path)
         diffs = config_differences(saved, self.description)
         if diffs and all(d.startswith("total_timesteps:") for d in diffs):
             why = _extension(saved, self.description)

@@ -168,11 +168,14 @@ def cartpole_defaults_note(config: Config) -> str | None:
     """A note when an env with a preset of its own runs with every other field at Config's
     defaults, which are CartPole's (`Config(env="halfcheetah")`); None otherwise."""
     preset = presets.ENV_DEFAULTS.get(config.env)
-    if preset in (None, config.env) or config != Config(env=config.env):
+    defaults = Config(env=config.env)
+    if preset in (None, config.env) or config != defaults:
         return None
+    net = "x".join(map(str, defaults.hidden_sizes))
     return (
-        f"env: {config.env} with Config's defaults, which are CartPole's (8 envs x 128 steps, "
-        f"64x64 tanh); Config.preset({preset!r}) is this env's starting point"
+        f"env: {config.env} with Config's defaults, which are CartPole's ({defaults.num_envs} "
+        f"envs x {defaults.num_steps} steps, {net} {defaults.activation}); "
+        f"Config.preset({preset!r}) is this env's starting point"
     )
 
 
