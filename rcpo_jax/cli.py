@@ -116,11 +116,21 @@ def saved_run(args: argparse.Namespace) -> dict[str, Any] | None:
     """With `--resume`, the config and axes saved in `--run-dir` (None without a readable run).
 
     A resumed run starts from them, so `--resume` alone continues it; flags given beside it
-    (a larger `--total-timesteps`) change the saved values, `--preset` starts over from the
-    preset as a new run would (the run directory then checks that the two agree).
+    must agree with them, except a larger `--total-timesteps` (which extends the run),
+    `--preset` starts over from the preset as a new run would (the run directory then checks
+    that the two agree). `--resume` on a directory that holds no run is refused: starting a
+    fresh run from the flags alone would hide a mistyped path.
     """
-    if not args.resume or not args.run_dir or not rundir.holds_run(args.run_dir):
+    if not args.resume or not args.run_dir:
         return None
+    if not os.path.isdir(args.run_dir) or not os.listdir(args.run_dir):
+        state = "does not exist" if not os.path.exists(args.run_dir) else "is empty"
+        raise UsageError(
+            f"--resume: {args.run_dir} {state}, so there is no run to resume; check the path, "
+            "or drop --resume to start a new run there"
+        )
+    if not rundir.holds_run(args.run_dir):
+        return None  # not a run directory: the run directory refuses it, touching nothing
     try:
         return rundir.read_saved(args.run_dir)
     except rundir.CheckpointError:
@@ -188,7 +198,7 @@ def summary(result) -> str:
         for i in range(result.num_members)
     ]
     width = max(40, *(len(label) + 1 for label in labels))
-    lines = [f"{'member (final values)':<{width}} {'return':>10} {'cost':>10} {'lambda':>10}"]
+    lines = [f"{'member (final values)':<{width}} {'return':>10} {'cost/step':>10} {'lambda':>10}"]
     for i, label in enumerate(labels):
         lines.append(
             f"{label:<{width}} {_fmt(m['episode_return'][i, -1], '10.2f'):>10} "
@@ -254,15 +264,27 @@ def _add_run_flags(p: argparse.ArgumentParser, sweep: bool) -> None:
     g = p.add_argument_group("running")
     g.add_argument("--quiet", action="store_true", help="no progress output")
     g.add_argument("--bar", action="store_true", help="a tqdm progress bar instead of the table")
-    g.add_argument("--chunk-updates", type=int, default=None, help="updates per compiled chunk")
+    g.add_argument(
+        "--chunk-updates",
+        type=int,
+        default=None,
+        help="updates per compiled chunk, one progress row each (default: about a tenth of "
+        "the run)",
+    )
     g.add_argument("--run-dir", default=None, help="directory for logs, checkpoints and policy")
     g.add_argument(
         "--resume",
         action="store_true",
         help="continue the run in --run-dir with its saved config (and sweep axes); flags given "
-        "beside it change those (a larger --total-timesteps extends a finished run)",
+        "beside it must agree with those, except a larger --total-timesteps, which extends a "
+        "finished run (not with anneal_lr)",
     )
-    g.add_argument("--checkpoint-every", type=int, default=1, help="chunks between checkpoints")
+    g.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=1,
+        help="chunks between checkpoints (%(default)s; 0: only at the end)",
+    )
     g.add_argument("--tensorboard", action="store_true", help="also write TensorBoard events")
     g.add_argument(
         "--on-divergence",
@@ -392,6 +414,9 @@ def _policy_from(args):
 
     if bool(args.policy) == bool(args.run_dir):
         raise UsageError("--policy/--run-dir: give exactly one of --policy DIR or --run-dir DIR")
+    flag, where = ("--policy", args.policy) if args.policy else ("--run-dir", args.run_dir)
+    if not os.path.exists(where):
+        raise FileNotFoundError(f"{flag}: {where} does not exist")
     path = args.policy or os.path.join(args.run_dir, "policy")
     return load(path, member=args.member)
 
@@ -400,6 +425,7 @@ def _train(args) -> int:
     from rcpo_jax import runner
 
     saved = saved_run(args)
+    _check_run_kind(args, saved)
     config = config_from_args(args, saved)
     axes = None
     if args.command == "sweep":
@@ -428,12 +454,35 @@ def _train(args) -> int:
     else:
         result = runner.sweep(config, **options, **axes)
     print(summary(result))
+    if not args.run_dir and not args.save:
+        print(
+            "note: the trained policy was not kept; pass --save DIR or --run-dir DIR to keep it",
+            file=sys.stderr,
+        )
     if args.json:
         _write_json(result, args.json)
         print(f"wrote metrics to {args.json}")
     if args.save:
         print(f"saved policy to {result.save(args.save)}")
     return 0
+
+
+def _check_run_kind(args, saved: dict[str, Any] | None) -> None:
+    """`train --resume` on a sweep's run directory (or `sweep --resume` on a single run's)."""
+    if saved is None:
+        return
+    axes = saved.get("axes")
+    if args.command == "train" and axes:
+        members = len(next(iter(axes.values())))
+        raise UsageError(
+            f"--run-dir: {args.run_dir} holds a sweep of {members} members; continue it with "
+            f"`python -m rcpo_jax sweep --run-dir {args.run_dir} --resume`"
+        )
+    if args.command == "sweep" and not axes and not args.sweep and not args.grid:
+        raise UsageError(
+            f"--run-dir: {args.run_dir} holds a single run, not a sweep; continue it with "
+            f"`python -m rcpo_jax train --run-dir {args.run_dir} --resume`"
+        )
 
 
 def _profile(args) -> int:

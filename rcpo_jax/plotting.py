@@ -90,7 +90,13 @@ def plot_panels(
                 ax.plot(x, mean, color=color, label=label, lw=1.6)
                 if len(idx) > 1:
                     ax.fill_between(
-                        x, np.nanmin(group, 0), np.nanmax(group, 0), color=color, alpha=0.18, lw=0
+                        x,
+                        np.nanmin(group, 0),
+                        np.nanmax(group, 0),
+                        color=color,
+                        alpha=0.18,
+                        lw=0,
+                        label="band: min..max over seeds, line: their mean",
                     )
             if ylabel in limits:
                 limit = limits[ylabel]

@@ -24,7 +24,8 @@ def format_range(values: np.ndarray, fmt: str) -> str:
 
 
 class ProgressTable:
-    """One printed row per chunk: steps, steps/s, the latest episodes' return and cost sum, the
+    """One printed row per chunk: steps (per member), steps/s (all members together), the
+    latest finished episodes' return and cost per step (the seed's C of those episodes), the
     constraint estimate C that the multiplier compares with the limit (after every rollout with
     `constraint_estimate="rollout"`, '-' where the chunk's last update had none), and lambda."""
 
@@ -32,11 +33,12 @@ class ProgressTable:
         self.stream = stream or sys.stdout
         self.total = total
         who = f"{members} members (min..max)" if members > 1 else "1 member"
-        print(f"training {who}, {total:,} steps each (whole rollouts)", file=self.stream)
+        rate = "; steps/s counts all members together" if members > 1 else ""
+        print(f"training {who}, {total:,} steps each (whole rollouts){rate}", file=self.stream)
         if initial:
             print(f"resumed at {initial:,} steps", file=self.stream)
         head = (
-            f"{'steps':>12} {'%':>4} {'steps/s':>9} {'return':>17} {'episode cost':>19} "
+            f"{'steps':>12} {'%':>4} {'steps/s':>9} {'return':>17} {'ep. cost/step':>19} "
             f"{'C':>19} {'lambda':>19}"
         )
         print(head, file=self.stream, flush=True)
@@ -77,7 +79,7 @@ class ProgressBar:
         self.done = timesteps
         self.bar.set_postfix_str(
             f"return {format_range(last['episode_return'], '.1f')} "
-            f"cost {format_range(last['episode_cost'], '.4g')} "
+            f"cost/step {format_range(last['episode_cost'], '.4g')} "
             f"C {format_range(last['constraint'], '.4g')} "
             f"lambda {format_range(last['lagrange_multiplier'], '.3g')}"
         )

@@ -222,7 +222,8 @@ def test_progress_table_shows_the_constraint_estimate_before_any_episode_ends():
                               "constraint": np.array([0.61, 0.64]),
                               "lagrange_multiplier": np.array([0.0, 0.05])})  # fmt: skip
     head, row = out.getvalue().splitlines()[1:]
-    assert head.split()[-2:] == ["C", "lambda"] and "episode cost" in head
+    assert head.split()[-2:] == ["C", "lambda"] and "ep. cost/step" in head
+    assert "steps/s counts all members together" in out.getvalue().splitlines()[0]
     assert row.split() == ["500", "50", "123", "-", "-", "0.61..0.64", "0..0.05"]
 
 

@@ -276,7 +276,12 @@ def bad_inputs(r):
         ([*t, "--run-dir", run, "--resume", "--gamma", "0.9"], 2, "gamma: saved 0.99, now 0.9"),
         ([*t, "--run-dir", str(r / "garbled"), "--resume"], 1, "config.json cannot be read"),
         (["eval", "--run-dir", run, "--episodes", "0"], 2, "--episodes: must be a positive"),
-        (["eval", "--policy", str(r / "nothing")], 2, "holds no saved policy"),
+        (["eval", "--policy", str(r / "nothing")], 2, "--policy: "),
+        (["eval", "--policy", str(r / "notarun")], 2, "holds no saved policy"),
+        (["eval", "--run-dir", str(r / "nothing")], 2, "--run-dir: "),
+        ([*t, "--run-dir", str(r / "typo"), "--resume"], 2, "there is no run to resume"),
+        ([*t, "--run-dir", sweep, "--resume"], 2, "holds a sweep of 2 members; continue it with"),
+        (["sweep", "--run-dir", run, "--resume"], 2, "holds a single run, not a sweep"),
         (["eval"], 2, "--policy/--run-dir: give exactly one"),
         (["eval", "--run-dir", sweep], 2, "member: "),
         (["eval", "--run-dir", run, "--member", "1"], 2, "member: "),
@@ -297,6 +302,7 @@ def test_bad_cli_input_gives_one_line_and_an_exit_code(runs, capsys):
         assert text in err, (argv, err)
         assert err.startswith("error: ") and "Traceback" not in err, (argv, err)
         assert len(err.strip().splitlines()) == 1, (argv, err)
+    assert not (runs / "typo").exists()  # a refused --resume creates nothing
 
 
 @pytest.mark.timeout(200)
