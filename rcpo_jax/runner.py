@@ -368,7 +368,8 @@ def sweep(
       progress: False, True or 'table' (a row per chunk), 'bar' (tqdm);
       on_chunk: callback(steps, metrics of the chunk) after every chunk;
       run_dir: directory for config, logs, checkpoints and the final policy;
-      resume: continue the run in run_dir from its newest checkpoint;
+      resume: continue the run in run_dir from its newest checkpoint (a run_dir without a
+        run starts one, so a script may pass resume=True on every launch);
       checkpoint_every: chunks between checkpoints (0 = only at the end);
       tensorboard: also write TensorBoard events to run_dir;
       on_divergence: 'raise' (DivergenceError) or 'freeze' the non-finite member;
