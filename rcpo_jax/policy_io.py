@@ -80,10 +80,13 @@ def load(path: str, member: int | None = None) -> Policy:
     if axes:
         size = len(next(iter(axes.values())))
         if member is None or not 0 <= member < size:
-            raise ValueError(f"member: {path} holds a sweep; pass member in [0, {size})")
+            raise ValueError(
+                f"member: {path} holds a sweep of {size} members; pass member (CLI --member) "
+                f"in [0, {size})"
+            )
         params = jax.tree.map(lambda x: x[member], params)
         config = config.member(axes, member)
     elif member is not None:
-        raise ValueError(f"member: {path} holds a single run; leave member out")
+        raise ValueError(f"member: {path} holds a single run; leave member (--member) out")
     params = jax.tree.map(jnp.asarray, params)
     return Policy(config=config, params=params, axes=axes, member=member)
