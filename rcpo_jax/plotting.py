@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -85,14 +86,16 @@ def plot_panels(
                 group = values[idx]
                 if np.all(np.isnan(group)):
                     continue
-                with np.errstate(all="ignore"):
+                with warnings.catch_warnings():  # steps before any member's first episode
+                    warnings.simplefilter("ignore", RuntimeWarning)
                     mean = np.nanmean(group, axis=0)
+                    lo, hi = np.nanmin(group, 0), np.nanmax(group, 0)
                 ax.plot(x, mean, color=color, label=label, lw=1.6)
                 if len(idx) > 1:
                     ax.fill_between(
                         x,
-                        np.nanmin(group, 0),
-                        np.nanmax(group, 0),
+                        lo,
+                        hi,
                         color=color,
                         alpha=0.18,
                         lw=0,
