@@ -30,8 +30,10 @@ def make_env(config: Config) -> Env:
 
 def make_networks(config: Config, env: Env) -> tuple[networks.Actor, networks.Critic]:
     """Actor and critic modules of a config."""
-    actor = networks.Actor(config.hidden_sizes, config.activation, env.action_size, env.discrete)
-    critic = networks.Critic(config.hidden_sizes, config.activation)
+    actor = networks.Actor(
+        config.hidden_sizes, config.activation, env.action_size, env.discrete, config.weight_init
+    )
+    critic = networks.Critic(config.hidden_sizes, config.activation, weight_init=config.weight_init)
     return actor, critic
 
 
@@ -39,7 +41,9 @@ def make_cost_critic(config: Config, env: Env) -> networks.Critic | None:
     """PPO-Lag's cost critic (one head per constraint), or None for RCPO's penalized critic."""
     if config.advantage != "cost_critic":
         return None
-    return networks.Critic(config.hidden_sizes, config.activation, env.cost_shape)
+    return networks.Critic(
+        config.hidden_sizes, config.activation, env.cost_shape, config.weight_init
+    )
 
 
 def acting_only(config: Config) -> Config:

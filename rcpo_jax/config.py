@@ -19,6 +19,7 @@ from rcpo_jax.lagrange import ESTIMATES as CONSTRAINT_ESTIMATES
 
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
 ADVANTAGES = ("penalized", "cost_critic")
+WEIGHT_INITS = ("orthogonal", "torch")
 
 
 def _static(default: Any, help: str) -> Any:
@@ -55,6 +56,13 @@ class Config:
     num_minibatches: int = _static(4, "minibatches per epoch; must divide num_envs * num_steps")
     hidden_sizes: tuple[int, ...] = _static((64, 64), "hidden layer widths of actor and critic")
     activation: str = _static("tanh", f"hidden activation, one of {ACTIVATIONS}")
+    weight_init: str = _static(
+        "orthogonal",
+        "initial weights of actor and critic: 'orthogonal' = orthogonal kernels (gain sqrt 2; "
+        "policy head 0.01, value head 1), zero biases (PureJaxRL, Brax, SB3's default); "
+        "'torch' = PyTorch's nn.Linear default, kernels and biases U(-1/sqrt(fan_in), "
+        "1/sqrt(fan_in)) (SB3 with ortho_init=False, as the RL Zoo's HalfCheetah)",
+    )
     anneal_lr: bool = _static(True, "anneal actor and critic learning rates linearly to 0")
     normalize_observations: bool = _static(False, "running mean/variance observation normalisation")
     normalize_rewards: bool = _static(
@@ -378,6 +386,8 @@ def _validate(config: Config) -> None:
         _fail("hidden_sizes", "a non-empty tuple of positive integers", sizes)
     if config.activation not in ACTIVATIONS:
         _fail("activation", f"one of {ACTIVATIONS}", config.activation)
+    if config.weight_init not in WEIGHT_INITS:
+        _fail("weight_init", f"one of {WEIGHT_INITS}", config.weight_init)
     if config.advantage not in ADVANTAGES:
         _fail("advantage", f"one of {ADVANTAGES}", config.advantage)
     if config.constraint_estimate not in CONSTRAINT_ESTIMATES:

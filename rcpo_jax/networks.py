@@ -18,20 +18,42 @@ _ACTIVATIONS = {
 }
 
 
+def _torch_uniform(fan_in: int):
+    """PyTorch's nn.Linear default for kernels and biases: U(-1/sqrt(fan_in), 1/sqrt(fan_in))."""
+    bound = 1.0 / math.sqrt(fan_in)
+
+    def init(key, shape, dtype=jnp.float32):
+        return jax.random.uniform(key, shape, dtype, -bound, bound)
+
+    return init
+
+
+def _dense(width: int, fan_in: int, init: str, gain: float) -> nn.Dense:
+    """One layer with the config's initialisation (`gain` is the orthogonal kernel's)."""
+    if init == "torch":
+        return nn.Dense(width, kernel_init=_torch_uniform(fan_in), bias_init=_torch_uniform(fan_in))
+    return nn.Dense(width, kernel_init=nn.initializers.orthogonal(gain))
+
+
 class MLP(nn.Module):
-    """Dense layers with orthogonal init (gain sqrt 2), then a linear output of `out_size`."""
+    """Dense layers, then a linear output of `out_size`.
+
+    `weight_init` is Config.weight_init: 'orthogonal' (hidden gain sqrt 2, output gain
+    `out_scale`, zero biases) or 'torch' (PyTorch's nn.Linear default; `out_scale` unused).
+    """
 
     hidden_sizes: Sequence[int]
     activation: str
     out_size: int
     out_scale: float
+    weight_init: str = "orthogonal"
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         act = _ACTIVATIONS[self.activation]
         for width in self.hidden_sizes:
-            x = act(nn.Dense(width, kernel_init=nn.initializers.orthogonal(math.sqrt(2)))(x))
-        return nn.Dense(self.out_size, kernel_init=nn.initializers.orthogonal(self.out_scale))(x)
+            x = act(_dense(width, x.shape[-1], self.weight_init, math.sqrt(2))(x))
+        return _dense(self.out_size, x.shape[-1], self.weight_init, self.out_scale)(x)
 
 
 class Actor(nn.Module):
@@ -41,10 +63,11 @@ class Actor(nn.Module):
     activation: str
     action_size: int
     discrete: bool
+    weight_init: str = "orthogonal"
 
     @nn.compact
     def __call__(self, obs: jax.Array):
-        out = MLP(self.hidden_sizes, self.activation, self.action_size, 0.01)(obs)
+        out = MLP(self.hidden_sizes, self.activation, self.action_size, 0.01, self.weight_init)(obs)
         if self.discrete:
             return out
         # State-independent log-std; train.py sets its initial value from log_std_init.
@@ -61,10 +84,12 @@ class Critic(nn.Module):
     hidden_sizes: Sequence[int]
     activation: str
     value_shape: tuple[int, ...] = ()
+    weight_init: str = "orthogonal"
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
-        out = MLP(self.hidden_sizes, self.activation, math.prod(self.value_shape), 1.0)(obs)
+        size = math.prod(self.value_shape)
+        out = MLP(self.hidden_sizes, self.activation, size, 1.0, self.weight_init)(obs)
         return out.reshape(out.shape[:-1] + self.value_shape)
 
 

@@ -22,6 +22,7 @@ from rcpo_jax import Config
         ("hidden_sizes", ()),
         ("hidden_sizes", (64, 0)),
         ("activation", "sigmoidish"),
+        ("weight_init", "xavier"),
         ("anneal_lr", "yes"),
         ("normalize_observations", 1),
         ("constraint_estimate", "max"),
