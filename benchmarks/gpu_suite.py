@@ -19,7 +19,8 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
   5. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left).
 A section starts only if its estimated minimum fits the budget left, and runs for at most its
 share of the budget (shares scaled up when the sections asked for with `--only` claim less
-than the whole); the summary says what ran, how long it took and what was skipped. `--toy`
+than the whole) plus what the section before it left unused of its own; the summary says
+what ran, how long it took and what was skipped. `--toy`
 shrinks every section to CPU-test size.
 """
 
@@ -159,8 +160,10 @@ def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None
     # Shares cap each section's part of the budget; when the sections asked for claim less
     # than all of it (one section alone, say), they are scaled up to use the whole budget.
     scale = max(1.0, 1.0 / sum(s[3] for s in chosen)) if chosen else 1.0
+    saved = 0.0  # what the sections before left unused of their shares goes to the next
     for name, command, minimum, share in every:
-        left = min(budget - (time.perf_counter() - start), min(1.0, share * scale) * budget)
+        cap = min(1.0, share * scale) * budget + saved
+        left = min(budget - (time.perf_counter() - start), cap)
         if only and name not in only:
             rows.append({"section": name, "status": "not asked for"})
             continue
@@ -181,6 +184,7 @@ def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None
                 status = "ok" if proc.returncode == 0 else f"failed (exit {proc.returncode})"
             except subprocess.TimeoutExpired:
                 status = "cut short at the budget"
+        saved = max(0.0, cap - (time.perf_counter() - t0))
         wrote = sorted(set(glob.glob(os.path.join(out, "*.json"))) - before)
         rows.append(
             {

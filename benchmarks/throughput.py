@@ -4,7 +4,8 @@
         [--members 1 8 32 128] [--envs-per-member 256] [--updates 4]
 
 - halfcheetah: for each sweep size M, raw MJX steps/s of this library's `halfcheetah` env at
-  the same total batch (M x envs per member, random actions, lax.scan, no learning), then
+  the same total batch (M x envs per member, random actions, lax.scan, no learning), flat
+  and in the sweep's [M, envs] layout (for M = 1 the two are the same program), then
   rcpo_jax training steps/s of an M-member sweep (`halfcheetah-fast` settings).
 - brax: `brax.training.agents.ppo.train` on Brax's `halfcheetah` (MJX backend) with the total
   env count, rollout length, epochs, minibatches and networks of the first sweep size above
@@ -22,6 +23,7 @@ chunk, then `--repeats` timed chunks with block_until_ready before each clock re
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import jax
@@ -43,22 +45,34 @@ def train_sps(config: rcpo_jax.Config, members: int, updates: int, repeats: int)
     }
 
 
-def raw_env_sps(env_name: str, num_envs: int, num_steps: int, repeats: int) -> dict:
-    """Env steps/s of `num_envs` vmapped envs over a `num_steps` lax.scan, random actions."""
+def raw_env_sps(
+    env_name: str, num_envs: int, num_steps: int, repeats: int, members: int = 1
+) -> dict:
+    """Env steps/s of `members` x `num_envs` vmapped envs over a `num_steps` lax.scan.
+
+    Random actions (uniform in [-1, 1]). With `members` > 1 the batch has a sweep's shape, a
+    vmap over members of a vmap over envs ([members, num_envs]); with 1 it is flat.
+    """
     env = rcpo_jax.envs.make(env_name)
+    shape = (members, num_envs) if members > 1 else (num_envs,)
+    step = jax.vmap(env.step)
+    reset = jax.vmap(env.reset)
+    if members > 1:
+        step, reset = jax.vmap(step), jax.vmap(reset)
 
     @jax.jit
     def roll(timestep, key):
         def body(ts, k):
             if env.discrete:
-                a = jax.random.randint(k, (num_envs,), 0, env.action_size)
+                a = jax.random.randint(k, shape, 0, env.action_size)
             else:
-                a = jax.random.uniform(k, (num_envs, env.action_size), minval=-1, maxval=1)
-            return jax.vmap(env.step)(ts, a), None
+                a = jax.random.uniform(k, (*shape, env.action_size), minval=-1, maxval=1)
+            return step(ts, a), None
 
         return jax.lax.scan(body, timestep, jax.random.split(key, num_steps))[0]
 
-    ts = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
+    keys = jax.random.split(jax.random.PRNGKey(0), members * num_envs).reshape(*shape, -1)
+    ts = jax.jit(reset)(keys)
     start = time.perf_counter()
     compiled_roll = roll.lower(ts, jax.random.PRNGKey(1)).compile()
     compile_s = time.perf_counter() - start
@@ -70,7 +84,7 @@ def raw_env_sps(env_name: str, num_envs: int, num_steps: int, repeats: int) -> d
     seconds = sorted(times)[len(times) // 2]
     return {
         "compile_s": compile_s,
-        "steps_per_s": num_envs * num_steps / seconds,
+        "steps_per_s": members * num_envs * num_steps / seconds,
         "ms_per_step": 1e3 * seconds / num_steps,
     }
 
@@ -80,7 +94,12 @@ def halfcheetah_section(args) -> list[dict]:
     rows = []
     for m in args.members:
         batch = m * base.num_envs
-        raw = raw_env_sps("halfcheetah", batch, base.num_steps * args.updates, args.repeats)
+        steps = base.num_steps * args.updates
+        raw = raw_env_sps("halfcheetah", batch, steps, args.repeats)
+        # The same envs in the sweep's layout ([m, envs] by two vmaps, as training steps them).
+        nested = (
+            raw if m == 1 else raw_env_sps("halfcheetah", base.num_envs, steps, args.repeats, m)
+        )
         ours = train_sps(base, m, args.updates, args.repeats)
         rows.append(
             {
@@ -89,9 +108,11 @@ def halfcheetah_section(args) -> list[dict]:
                 "total_envs": batch,
                 "raw_mjx_sps": raw["steps_per_s"],
                 "raw_ms_per_step": raw["ms_per_step"],
+                "raw_mjx_sweep_shape_sps": nested["steps_per_s"],
                 "train_sps": ours["steps_per_s"],
                 "train_compile_s": ours["compile_s"],
                 "train_over_raw": ours["steps_per_s"] / raw["steps_per_s"],
+                "train_over_raw_sweep_shape": ours["steps_per_s"] / nested["steps_per_s"],
             }
         )
         print(table(rows[-1:], list(rows[-1])), flush=True)
@@ -250,14 +271,29 @@ def main() -> None:
     args = parser.parse_args()
 
     results = {}
+    path = None
+
+    def save() -> str:
+        # After every section, so that a run cut short keeps what it finished; each write
+        # replaces this run's own previous one (its results are a subset of the new one's).
+        nonlocal path
+        done = [name for name in args.sections if name in results]
+        payload = {"args": vars(args), "sections_done": done, "results": results}
+        if path:
+            os.remove(path)
+        path = write("throughput", payload, args.out)
+        return path
+
     if "cartpole" in args.sections:
         results["cartpole"] = cartpole_section(args)
         print(table(results["cartpole"], list(results["cartpole"][0])), flush=True)
+        save()
     if "halfcheetah" in args.sections:
         results["halfcheetah"] = halfcheetah_section(args)
+        save()
     if "brax" in args.sections:
         results["brax"] = brax_section(args, args.brax_envs or 8 * args.envs_per_member)
-    path = write("throughput", {"args": vars(args), "results": results}, args.out)
+    path = save()
     for name, rows in results.items():
         print(f"\n[{name}]")
         print(table(rows, list(rows[0])))

@@ -3,6 +3,7 @@
 import glob
 import json
 import os
+import re
 import subprocess
 import sys
 import tarfile
@@ -77,7 +78,10 @@ def test_gpu_suite_scales_the_shares_of_the_sections_asked_for(tmp_path, monkeyp
     assert "(limit 100 s)" in log  # a alone: its share 0.5 scaled to the whole budget
     gpu_suite.run_suite(str(tmp_path / "two"), budget=100.0, only=["a", "b"])
     log = (tmp_path / "two" / "gpu_suite.log").read_text()
-    assert "== a: -c pass (limit 67 s)" in log and "== b: -c pass (limit 33 s)" in log
+    # a's share is 2/3 of the budget; b gets its own third plus what a left unused
+    assert "== a: -c pass (limit 67 s)" in log
+    b_limit = int(re.search(r"== b: -c pass \(limit (\d+) s\)", log).group(1))
+    assert 95 <= b_limit <= 100, log
     gpu_suite.run_suite(str(tmp_path / "all"), budget=100.0)  # shares sum past 1: as given
     log = (tmp_path / "all" / "gpu_suite.log").read_text()
     assert "== a: -c pass (limit 50 s)" in log and "== c: -c pass (limit 100 s)" in log
