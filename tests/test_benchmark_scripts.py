@@ -157,3 +157,23 @@ def test_halfcheetah_report_checks_the_plain_ppo_goal_it_is_given(tmp_path):
         row["rollout_cost_last10pct"] = 0.65
     path.write_text(json.dumps(data))
     assert "| 7,133 ± 205 | 0.600 | 0.650 |" in report(str(path), goal=7000, seed_floor=0)
+
+
+def test_sb3_learning_summarizes_returns_and_flips_by_hand():
+    from benchmarks import sb3_learning
+
+    episodes = [
+        {"return": 5000.0, "torque": 0.5, "upside_down": 0.0, "length": 1000},
+        {"return": 6000.0, "torque": 0.7, "upside_down": 0.4, "length": 1000},
+        {"return": -100.0, "torque": 0.3, "upside_down": 0.9, "length": 1000},
+    ]
+    row = sb3_learning.summarize({"seed": 4, "train_s": 1800.0, "episodes": episodes})
+    assert row["seed"] == 4 and row["flipped_episodes"] == "1/3"  # only past half the steps
+    assert row["return_mean"] == pytest.approx(3633.333, abs=1e-3)
+    assert row["return_min"] == -100.0 and row["return_upright"] == 5500.0
+    assert row["torque"] == pytest.approx(0.5) and row["train_hours"] == 0.5
+    flipped = [dict(e, upside_down=1.0) for e in episodes]
+    assert (
+        sb3_learning.summarize({"seed": 0, "train_s": 1, "episodes": flipped})["return_upright"]
+        is None
+    )

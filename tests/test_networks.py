@@ -33,7 +33,7 @@ def _modules(weight_init):
     cost_critic = acting.make_cost_critic(config, env)
     obs = jnp.zeros((env.observation_size,))
     keys = jax.random.split(jax.random.PRNGKey(3), 3)
-    return [m.init(k, obs) for m, k in zip((actor, critic, cost_critic), keys)]
+    return [m.init(k, obs) for m, k in zip((actor, critic, cost_critic), keys, strict=True)]
 
 
 @pytest.mark.timeout(60)
@@ -57,7 +57,7 @@ def test_orthogonal_init_has_orthogonal_kernels_and_zero_biases():
     for params, out_gain in ((actor, 0.01), (critic, 1.0)):
         layers = _layers(params)
         gains = [math.sqrt(2), math.sqrt(2), out_gain]
-        for (kernel, bias), gain in zip(layers, gains):
+        for (kernel, bias), gain in zip(layers, gains, strict=True):
             small = min(kernel.shape)
             gram = kernel.T @ kernel if kernel.shape[0] >= kernel.shape[1] else kernel @ kernel.T
             np.testing.assert_allclose(gram, gain**2 * np.eye(small), atol=1e-4 * max(1, gain**2))
