@@ -7,10 +7,11 @@ Per member group (plain PPO seeds, each fixed lambda, RCPO per lr): deterministi
 return and torque (mean over episodes and members), the training torque over the last 10% of
 training (every update's, `rollout_cost_last10pct`; in older JSONs, which lack it, the mean of
 the recorded curve points there: the curves keep about 200 evenly spaced points), the final
-lambda. Then the goals: plain PPO's seed mean >= 5,800
-with every seed >= 4,500; RCPO's last-10% torque in [0.20, 0.27] and its return at least that
-of the best fixed lambda whose evaluation torque meets the limit. `--goal` and `--seed-floor`
-set the plain-PPO goal (the issue's other one: `halfcheetah-fast` at 5M steps, mean >= 7,000).
+lambda. Then the goals: plain PPO's seed mean >= 5,800 with every seed >= 4,500
+(`halfcheetah-seed`'s; other presets have none unless `--goal` gives one); RCPO's last-10%
+torque in [0.20, 0.27] and its return at least that of the best fixed lambda whose
+evaluation torque meets the limit. `--goal` and `--seed-floor` set the plain-PPO goal (the
+issue's other one: `halfcheetah-fast` at 5M steps, mean >= 7,000).
 """
 
 from __future__ import annotations
@@ -23,10 +24,19 @@ import numpy as np
 from rcpo_jax.config import Config
 from rcpo_jax.plotting import group_labels
 
+# The issue's plain-PPO goals per preset (seed mean, every seed's floor), at 1M steps.
+GOALS = {"halfcheetah-seed": (5800.0, 4500.0)}
 
-def report(path: str, goal: float = 5800, seed_floor: float = 4500) -> str:
+
+def report(path: str, goal: float | None = None, seed_floor: float | None = None) -> str:
+    """The markdown table and goal lines; `goal` None: the JSON preset's goal, if it has one."""
     with open(path) as f:
         data = json.load(f)
+    preset = data.get("preset")
+    if goal is None and preset in GOALS:
+        goal, default_floor = GOALS[preset]
+        seed_floor = default_floor if seed_floor is None else seed_floor
+    seed_floor = 0.0 if seed_floor is None else seed_floor
     config = Config.from_dict(data["config"])
     limit = float(config.effective_cost_limit)
     axes, rows = data["axes"], data["final"]
@@ -66,12 +76,13 @@ def report(path: str, goal: float = 5800, seed_floor: float = 4500) -> str:
     out = ["\n".join(lines), ""]
     if ppo is not None:
         each = ", ".join(f"{r:,.0f}" for r in ppo["ret"])
-        ok = ppo["ret"].mean() >= goal and ppo["ret"].min() >= seed_floor
-        floor = f" with every seed >= {seed_floor:,.0f}" if seed_floor > 0 else ""
-        out.append(
-            f"- plain PPO: seed mean {ppo['ret'].mean():,.0f} (seeds: {each}); goal >= "
-            f"{goal:,.0f}{floor}: {'met' if ok else 'missed'}"
-        )
+        head = f"- plain PPO: seed mean {ppo['ret'].mean():,.0f} (seeds: {each}); "
+        if goal is None:
+            out.append(head + f"no goal for preset {preset!r} (`--goal` sets one)")
+        else:
+            ok = ppo["ret"].mean() >= goal and ppo["ret"].min() >= seed_floor
+            floor = f" with every seed >= {seed_floor:,.0f}" if seed_floor > 0 else ""
+            out.append(head + f"goal >= {goal:,.0f}{floor}: {'met' if ok else 'missed'}")
     fixed_ok = [
         (g["ret"].mean(), k)
         for k, g in groups.items()
@@ -99,8 +110,14 @@ def report(path: str, goal: float = 5800, seed_floor: float = 4500) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("json")
-    parser.add_argument("--goal", type=float, default=5800, help="plain PPO's seed-mean goal")
-    parser.add_argument("--seed-floor", type=float, default=4500, help="every seed's (0: none)")
+    parser.add_argument(
+        "--goal", type=float, default=None,
+        help="plain PPO's seed-mean goal (default: the preset's; halfcheetah-seed: 5,800)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--seed-floor", type=float, default=None,
+        help="every seed's floor (default: the preset's, 4,500 for halfcheetah-seed; else 0)",
+    )  # fmt: skip
     args = parser.parse_args()
     print(report(args.json, args.goal, args.seed_floor))
 

@@ -157,6 +157,15 @@ def test_halfcheetah_report_checks_the_plain_ppo_goal_it_is_given(tmp_path):
         row["rollout_cost_last10pct"] = 0.65
     path.write_text(json.dumps(data))
     assert "| 7,133 ± 205 | 0.600 | 0.650 |" in report(str(path), goal=7000, seed_floor=0)
+    # Without --goal: the preset's own goal, or none (halfcheetah-fast has none at 1M steps).
+    data["preset"] = "halfcheetah-fast"
+    path.write_text(json.dumps(data))
+    assert "(seeds: 7,400, 7,100, 6,900); no goal for preset 'halfcheetah-fast'" in report(
+        str(path)
+    )
+    data["preset"] = "halfcheetah-seed"
+    path.write_text(json.dumps(data))
+    assert "goal >= 5,800 with every seed >= 4,500: met" in report(str(path))
 
 
 def test_sb3_learning_summarizes_returns_and_flips_by_hand():
