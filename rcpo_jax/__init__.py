@@ -7,12 +7,12 @@ cache is turned on by the first `train` or `sweep` (see `enable_compilation_cach
 from rcpo_jax import envs
 from rcpo_jax.compiling import enable_compilation_cache
 from rcpo_jax.config import Config, HyperParams
-from rcpo_jax.evaluate import evaluate, make_policy
+from rcpo_jax.evaluation import evaluate, make_policy
 from rcpo_jax.lambda_profile import LambdaProfile, profile
 from rcpo_jax.plotting import plot
 from rcpo_jax.policy_io import Policy, load
 from rcpo_jax.program import make_program, make_train
-from rcpo_jax.render import render
+from rcpo_jax.rendering import render
 from rcpo_jax.result import Result
 from rcpo_jax.rundir import load_run
 from rcpo_jax.runner import DivergenceError, RunOptions, grid, sweep, train

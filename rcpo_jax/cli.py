@@ -523,7 +523,7 @@ def _dispatch(args) -> int:
     if args.command == "profile":
         return _profile(args)
     if args.command == "eval":
-        from rcpo_jax.evaluate import evaluate
+        from rcpo_jax.evaluation import evaluate
 
         if args.episodes <= 0:
             raise ValueError(f"--episodes: must be a positive integer (got {args.episodes})")
@@ -545,7 +545,7 @@ def _dispatch(args) -> int:
         check_new_path("--out", args.out)
         print(f"wrote {load_run(args.run_dir).plot(args.out)}")
         return 0
-    from rcpo_jax.render import render
+    from rcpo_jax.rendering import render
 
     check_new_path("--out", args.out)
     policy = _policy_from(args)

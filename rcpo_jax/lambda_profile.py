@@ -100,7 +100,7 @@ def profile(
     config's lagrange_lr and PID gains; with `learned=False`, or a config whose lagrange_lr
     and gains are all 0, only the fixed lambdas run.
     """
-    from rcpo_jax.evaluate import evaluate
+    from rcpo_jax.evaluation import evaluate
     from rcpo_jax.runner import sweep
 
     if config.num_costs != 1:

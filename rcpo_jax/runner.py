@@ -146,7 +146,7 @@ def grid(**axes: Sequence[Any]) -> dict[str, list]:
 
 
 def _evaluate(config, state, members, num_episodes, done) -> dict[str, Any]:
-    from rcpo_jax.evaluate import evaluate_members
+    from rcpo_jax.evaluation import evaluate_members
 
     rows = evaluate_members(config, params_of(state), members, num_episodes, seed=done)
     return {"update": done, "timesteps": done * config.batch_size, "members": rows}

@@ -286,7 +286,7 @@ def test_cli_trains_saves_and_evaluates_a_wrapped_env_through_import(tmp_path):
 @pytest.mark.timeout(240)
 def test_playground_env_renders_through_its_own_renderer(playground_pair, monkeypatch):
     from rcpo_jax.policy_io import Policy
-    from rcpo_jax.render import rollout_states
+    from rcpo_jax.rendering import rollout_states
 
     raw, env = playground_pair
     name = _register("test_playground_cartpole", env)
