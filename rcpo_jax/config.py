@@ -22,25 +22,124 @@ ADVANTAGES = ("penalized", "cost_critic")
 WEIGHT_INITS = ("orthogonal", "torch")
 
 
-def _static(default: Any, help: str) -> Any:
+@dataclasses.dataclass(frozen=True)
+class OneOf:
+    """A field's allowed values: one of `values` (of their own type: 1 is not True)."""
+
+    values: tuple
+
+    def __str__(self) -> str:
+        return f"one of {self.values}"
+
+    def problem(self, value: Any) -> str | None:
+        """None when `value` is allowed, else what is (for `_fail`)."""
+        ok = any(type(value) is type(v) and value == v for v in self.values)
+        return None if ok else str(self)
+
+
+def _number(x: float) -> str:
+    """0.0 -> '0', 2**32 -> '4294967296', 1e-3 -> '0.001'."""
+    return str(int(x)) if float(x).is_integer() else f"{x:g}"
+
+
+@dataclasses.dataclass(frozen=True)
+class Interval:
+    """A field's allowed values: a number in [low, high], each end open or closed.
+
+    `integer`: integers only; `inf`: +inf allowed too (a cap meaning none); `none`: None
+    allowed (a default taken from elsewhere).
+    """
+
+    low: float = -math.inf
+    high: float = math.inf
+    open_low: bool = False
+    open_high: bool = False
+    integer: bool = False
+    inf: bool = False
+    none: bool = False
+
+    def __str__(self) -> str:
+        if self.integer and (self.low, self.high, self.open_low) == (1, math.inf, False):
+            return "a positive integer"
+        if self.low == -math.inf and self.high == math.inf:
+            text = "finite"
+        elif self.high == math.inf:
+            text = f"{'>' if self.open_low else '>='} {_number(self.low)}"
+        else:
+            text = f"in {'(' if self.open_low else '['}{_number(self.low)}, {_number(self.high)}"
+            text += ")" if self.open_high else "]"
+        if self.integer:
+            text = f"an integer {text}"
+        if self.inf:
+            text += " (inf: none)"
+        return f"{text} or None" if self.none else text
+
+    def problem(self, value: Any) -> str | None:
+        """None when `value` is allowed, else what is (for `_fail`)."""
+        if value is None and self.none:
+            return None
+        if self.integer:
+            if not _is_int(value):
+                return str(self)
+        elif not (_is_real(value) or (self.inf and isinstance(value, float) and value == math.inf)):
+            return f"a finite number, {self}"
+        low_ok = value > self.low or (value == self.low and not self.open_low)
+        high_ok = value < self.high or (value == self.high and not self.open_high)
+        return None if low_ok and high_ok else str(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class Widths:
+    """A field's allowed values: a non-empty tuple of positive integers (layer widths)."""
+
+    def __str__(self) -> str:
+        return "a non-empty tuple of positive integers"
+
+    def problem(self, value: Any) -> str | None:
+        ok = isinstance(value, tuple) and value and all(_is_int(v) and v > 0 for v in value)
+        return None if ok else str(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class Registered:
+    """A field's allowed values: a registered env name (`rcpo_jax.envs.names()`)."""
+
+    def __str__(self) -> str:
+        from rcpo_jax.envs import names
+
+        return f"one of {names()}"
+
+    def problem(self, value: Any) -> str | None:
+        from rcpo_jax.envs import names
+
+        return None if value in names() else str(self)
+
+
+POSITIVE_INT = Interval(1, math.inf, integer=True)
+POSITIVE = Interval(0.0, math.inf, open_low=True)
+NON_NEGATIVE = Interval(0.0, math.inf)
+BOOL = OneOf((True, False))
+
+
+def _static(default: Any, help: str, allowed: Any = None) -> Any:
+    """A static field: `allowed` (OneOf, Interval, ...) is what validation accepts."""
     kind = type(default)
-    return dataclasses.field(default=default, metadata={"static": True, "help": help, "type": kind})
+    metadata = {"static": True, "help": help, "type": kind, "allowed": allowed}
+    return dataclasses.field(default=default, metadata=metadata)
 
 
-def _traced(default: Any, help: str, kind: type | None = None) -> Any:
+def _traced(default: Any, help: str, allowed: Any = None, kind: type | None = None) -> Any:
+    """A traced field: `allowed` (OneOf, Interval, ...) is what validation accepts."""
     kind = kind or type(default)
-    return dataclasses.field(
-        default=default, metadata={"static": False, "help": help, "type": kind}
-    )
+    metadata = {"static": False, "help": help, "type": kind, "allowed": allowed}
+    return dataclasses.field(default=default, metadata=metadata)
 
 
-def _per_constraint(default: Any, help: str) -> Any:
+def _per_constraint(default: Any, help: str, allowed: Interval) -> Any:
     """A traced float that takes one value per constraint (a scalar applies to all)."""
     help += "; one value per constraint (a,b,...) or one for all"
-    return dataclasses.field(
-        default=default,
-        metadata={"static": False, "help": help, "type": float, "per_constraint": True},
-    )
+    metadata = {"static": False, "help": help, "type": float, "allowed": allowed}
+    return dataclasses.field(default=default, metadata={**metadata, "per_constraint": True})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,93 +147,129 @@ class Config:
     """Everything a run needs. Static fields shape the program; traced fields are sweepable."""
 
     # Static: they set shapes, loop counts or Python branches, so changing one recompiles.
-    env: str = _static("cartpole", "registered environment name (see rcpo_jax.envs.names())")
-    total_timesteps: int = _static(500_000, "environment steps per member (all envs together)")
-    num_envs: int = _static(8, "parallel environments per member")
-    num_steps: int = _static(128, "steps per environment in each rollout")
-    update_epochs: int = _static(4, "PPO epochs over each rollout")
-    num_minibatches: int = _static(4, "minibatches per epoch; must divide num_envs * num_steps")
-    hidden_sizes: tuple[int, ...] = _static((64, 64), "hidden layer widths of actor and critic")
-    activation: str = _static("tanh", f"hidden activation, one of {ACTIVATIONS}")
+    env: str = _static(
+        "cartpole", "registered environment name (see rcpo_jax.envs.names())", Registered()
+    )
+    total_timesteps: int = _static(
+        500_000, "environment steps per member (all envs together)", POSITIVE_INT
+    )
+    num_envs: int = _static(8, "parallel environments per member", POSITIVE_INT)
+    num_steps: int = _static(128, "steps per environment in each rollout", POSITIVE_INT)
+    update_epochs: int = _static(4, "PPO epochs over each rollout", POSITIVE_INT)
+    num_minibatches: int = _static(
+        4, "minibatches per epoch; must divide num_envs * num_steps", POSITIVE_INT
+    )
+    hidden_sizes: tuple[int, ...] = _static(
+        (64, 64), "hidden layer widths of actor and critic", Widths()
+    )
+    activation: str = _static("tanh", "hidden activation", OneOf(ACTIVATIONS))
     weight_init: str = _static(
         "orthogonal",
         "initial weights of actor and critic: 'orthogonal' = orthogonal kernels (gain sqrt 2; "
         "policy head 0.01, value head 1), zero biases (PureJaxRL, Brax, SB3's default); "
         "'torch' = PyTorch's nn.Linear default, kernels and biases U(-1/sqrt(fan_in), "
         "1/sqrt(fan_in)) (SB3 with ortho_init=False, as the RL Zoo's HalfCheetah)",
+        OneOf(WEIGHT_INITS),
     )
-    anneal_lr: bool = _static(True, "anneal actor and critic learning rates linearly to 0")
-    normalize_observations: bool = _static(False, "running mean/variance observation normalisation")
+    anneal_lr: bool = _static(True, "anneal actor and critic learning rates linearly to 0", BOOL)
+    normalize_observations: bool = _static(
+        False, "running mean/variance observation normalisation", BOOL
+    )
     normalize_rewards: bool = _static(
         False,
         "scale rewards by the running std of the discounted return (SB3 VecNormalize); "
         "costs are never scaled",
+        BOOL,
     )
     constraint_estimate: str = _static(
         "episodes",
         "C for the multiplier step: 'episodes' = mean over episodes finished in the rollout of "
         "each episode's per-step average cost (the seed's); 'rollout' = mean cost over all "
         "rollout steps",
+        OneOf(CONSTRAINT_ESTIMATES),
     )
     advantage: str = _static(
         "penalized",
         "the policy's advantage: 'penalized' = GAE of r - lambda.c with one critic (RCPO, "
         "Tessler et al.); 'cost_critic' = A_r - sum_i lambda_i A_c,i, a reward critic on r "
         "and a cost critic per constraint on c, each with its own GAE (PPO-Lag, as OmniSafe)",
+        OneOf(ADVANTAGES),
     )
     normalize_penalty: bool = _static(
         False,
         "divide the policy's advantage by 1 + sum_i lambda_i (OmniSafe's PPO-Lag); PPO's "
         "per-minibatch advantage normalisation cancels a common factor, so this changes "
         "updates only through the 1e-8 of that normalisation",
+        BOOL,
     )
     pid_d_delay: int = _static(
         10,
         "PID Lagrangian: updates over which the derivative term measures the smoothed cost's "
         "rise (OmniSafe pid_d_delay)",
+        POSITIVE_INT,
     )
     # Traced: plain numbers inside the compiled program, so a sweep over them compiles once.
-    seed: int = _traced(0, "random seed (network init, env resets, sampling)")
-    actor_lr: float = _traced(2.5e-4, "actor (policy) Adam learning rate")
-    critic_lr: float = _traced(1e-3, "critic (value) Adam learning rate")
+    seed: int = _traced(
+        0,
+        "random seed (network init, env resets, sampling)",
+        Interval(0, 2**32, open_high=True, integer=True),
+    )
+    actor_lr: float = _traced(2.5e-4, "actor (policy) Adam learning rate", POSITIVE)
+    critic_lr: float = _traced(1e-3, "critic (value) Adam learning rate", POSITIVE)
     cost_critic_lr: float = _traced(
-        1e-3, "cost critic Adam learning rate (advantage='cost_critic' only)"
+        1e-3, "cost critic Adam learning rate (advantage='cost_critic' only)", POSITIVE
     )
     lagrange_lr: float | tuple[float, ...] = _per_constraint(
         0.0,
         "multiplier learning rate (RCPO; the PID integral gain K_i, OmniSafe pid_ki); "
         "0 keeps lambda fixed",
+        NON_NEGATIVE,
     )
     lagrange_init: float | tuple[float, ...] = _per_constraint(
-        0.0, "initial Lagrange multiplier lambda (>= 0; OmniSafe lagrangian_multiplier_init)"
+        0.0,
+        "initial Lagrange multiplier lambda (OmniSafe lagrangian_multiplier_init)",
+        NON_NEGATIVE,
     )
     cost_limit: float | tuple[float, ...] | None = _per_constraint(
         None,
         "constraint threshold alpha (per-step average cost): the run aims for C <= alpha; "
-        "None = the env's default (cartpole -2.0, halfcheetah 0.25, halfcheetah_velocity 0.025)",
+        "None = the env's default (its default_cost_limit)",
+        Interval(none=True),
     )
     pid_kp: float | tuple[float, ...] = _per_constraint(
-        0.0, "PID Lagrangian proportional gain K_p on the smoothed error (OmniSafe pid_kp)"
+        0.0,
+        "PID Lagrangian proportional gain K_p on the smoothed error (OmniSafe pid_kp)",
+        NON_NEGATIVE,
     )
     pid_kd: float | tuple[float, ...] = _per_constraint(
-        0.0, "PID Lagrangian derivative gain K_d on the smoothed cost's rise (OmniSafe pid_kd)"
+        0.0,
+        "PID Lagrangian derivative gain K_d on the smoothed cost's rise (OmniSafe pid_kd)",
+        NON_NEGATIVE,
     )
     pid_delta_p_ema_alpha: float | tuple[float, ...] = _per_constraint(
-        0.95, "PID: EMA factor of the error for the proportional term, in [0, 1) (as OmniSafe)"
+        0.95,
+        "PID: EMA factor of the error for the proportional term (as OmniSafe)",
+        Interval(0.0, 1.0, open_high=True),
     )
     pid_delta_d_ema_alpha: float | tuple[float, ...] = _per_constraint(
-        0.95, "PID: EMA factor of the cost for the derivative term, in [0, 1) (as OmniSafe)"
+        0.95,
+        "PID: EMA factor of the cost for the derivative term (as OmniSafe)",
+        Interval(0.0, 1.0, open_high=True),
     )
     lagrange_max: float | tuple[float, ...] = _per_constraint(
-        math.inf, "cap on lambda, > 0 (inf: none; OmniSafe penalty_max)"
+        math.inf,
+        "cap on lambda (OmniSafe penalty_max)",
+        Interval(0.0, math.inf, open_low=True, inf=True),
     )
-    gamma: float = _traced(0.99, "discount factor, in (0, 1]")
-    gae_lambda: float = _traced(0.95, "GAE trace parameter, in [0, 1]")
-    clip_eps: float = _traced(0.2, "PPO ratio clipping range (> 0)")
-    ent_coef: float = _traced(0.01, "entropy bonus coefficient (>= 0)")
-    vf_coef: float = _traced(0.5, "value loss coefficient (>= 0)")
-    max_grad_norm: float = _traced(0.5, "global gradient-norm clip over actor and critic (> 0)")
-    log_std_init: float = _traced(0.0, "initial log standard deviation of the Gaussian policy")
+    gamma: float = _traced(0.99, "discount factor", Interval(0.0, 1.0, open_low=True))
+    gae_lambda: float = _traced(0.95, "GAE trace parameter", Interval(0.0, 1.0))
+    clip_eps: float = _traced(0.2, "PPO ratio clipping range", POSITIVE)
+    ent_coef: float = _traced(0.01, "entropy bonus coefficient", NON_NEGATIVE)
+    vf_coef: float = _traced(0.5, "value loss coefficient", NON_NEGATIVE)
+    max_grad_norm: float = _traced(0.5, "global gradient-norm clip over actor and critic", POSITIVE)
+    log_std_init: float = _traced(
+        0.0, "initial log standard deviation of the Gaussian policy", Interval()
+    )
 
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):
@@ -301,7 +436,22 @@ def per_constraint_field_names() -> list[str]:
 
 
 def field_help() -> dict[str, str]:
-    return {f.name: f.metadata["help"] for f in dataclasses.fields(Config)}
+    """Each field's one-line doc and, where declared, its allowed values (for `--help`)."""
+    out = {}
+    for f in dataclasses.fields(Config):
+        allowed = f.metadata.get("allowed")
+        if isinstance(allowed, Registered):  # the CLI lists the registered envs itself
+            allowed = None
+        out[f.name] = f.metadata["help"] + (f"; allowed: {allowed}" if allowed else "")
+    return out
+
+
+def field_allowed() -> dict[str, Any]:
+    """Each field's declared allowed values (`OneOf`, `Interval`, ...; None: undeclared).
+
+    Validation checks against these, and the documentation's field table prints them.
+    """
+    return {f.name: f.metadata.get("allowed") for f in dataclasses.fields(Config)}
 
 
 def field_type(name: str) -> type:
@@ -326,51 +476,44 @@ def _is_real(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
-def _check_positive_int(config: Config, name: str) -> None:
-    value = getattr(config, name)
-    if not _is_int(value) or value <= 0:
-        _fail(name, "a positive integer", value)
-
-
-def _check_real(config: Config, name: str, low: float, high: float, allowed: str, open_low=False):
-    value = getattr(config, name)
-    if not _is_real(value):
-        _fail(name, f"a finite number, {allowed}", value)
-    if value < low or value > high or (open_low and value == low):
-        _fail(name, allowed, value)
-
-
-def _check_per_constraint(
-    config: Config, name: str, low: float, high: float, allowed: str, open_low=False, inf=False
-):
-    """A number, or a tuple of one number per constraint, each in range."""
+def _check_per_constraint(config: Config, name: str, allowed: Interval) -> None:
+    """A value `allowed` accepts, or a tuple of one per constraint, each accepted."""
     value = getattr(config, name)
     k = config.num_costs
-    values = value if isinstance(value, tuple) else (value,)
     if isinstance(value, tuple) and len(value) not in (1, k):
         if k == 1:
             _fail(name, f"one number ({config.env!r} has one constraint)", value)
         _fail(name, f"one number or {k} numbers (one per constraint of {config.env!r})", value)
+    if value is None:
+        values = (None,)
+    else:
+        values = value if isinstance(value, tuple) else (value,)
+        allowed = dataclasses.replace(allowed, none=False)  # None only for the whole field
     for v in values:
-        ok = _is_real(v) or (inf and isinstance(v, float) and v == math.inf)
-        if not ok:
-            _fail(name, f"a finite number, {allowed}", value)
-        if v < low or v > high or (open_low and v == low):
-            _fail(name, allowed, value)
+        problem = allowed.problem(v)
+        if problem:
+            _fail(name, problem, value)
 
 
 def _validate(config: Config) -> None:
-    from rcpo_jax.envs import names as env_names
-
-    if config.env not in env_names():
+    """Each field against its declared `allowed`, then the checks across fields."""
+    if Registered().problem(config.env):
         raise ValueError(
-            f"env: must be one of {env_names()} (got {config.env!r}); an env of your own or "
+            f"env: must be {Registered()} (got {config.env!r}); an env of your own or "
             "one wrapped with rcpo_jax.envs.from_brax / from_playground / from_gymnax: "
             "register it first with rcpo_jax.envs.register(name, env) (on the command line: "
             "--import the file that does), also before loading a policy saved with it"
         )
-    for name in ("total_timesteps", "num_envs", "num_steps", "update_epochs", "num_minibatches"):
-        _check_positive_int(config, name)
+    for field in dataclasses.fields(Config):
+        allowed = field.metadata.get("allowed")
+        if allowed is None or field.name == "env":
+            continue
+        if field.metadata.get("per_constraint"):
+            _check_per_constraint(config, field.name, allowed)
+            continue
+        problem = allowed.problem(getattr(config, field.name))
+        if problem:
+            _fail(field.name, problem, getattr(config, field.name))
     if config.batch_size % config.num_minibatches:
         raise ValueError(
             f"num_minibatches: must divide num_envs * num_steps = {config.batch_size} "
@@ -381,41 +524,3 @@ def _validate(config: Config) -> None:
             f"total_timesteps: must be at least num_envs * num_steps = {config.batch_size} "
             f"(got {config.total_timesteps})"
         )
-    sizes = config.hidden_sizes
-    if not isinstance(sizes, tuple) or not sizes or not all(_is_int(s) and s > 0 for s in sizes):
-        _fail("hidden_sizes", "a non-empty tuple of positive integers", sizes)
-    if config.activation not in ACTIVATIONS:
-        _fail("activation", f"one of {ACTIVATIONS}", config.activation)
-    if config.weight_init not in WEIGHT_INITS:
-        _fail("weight_init", f"one of {WEIGHT_INITS}", config.weight_init)
-    if config.advantage not in ADVANTAGES:
-        _fail("advantage", f"one of {ADVANTAGES}", config.advantage)
-    if config.constraint_estimate not in CONSTRAINT_ESTIMATES:
-        _fail("constraint_estimate", f"one of {CONSTRAINT_ESTIMATES}", config.constraint_estimate)
-    for name in ("anneal_lr", "normalize_observations", "normalize_rewards", "normalize_penalty"):
-        if not isinstance(getattr(config, name), bool):
-            _fail(name, "True or False", getattr(config, name))
-    if not _is_int(config.seed) or not 0 <= config.seed < 2**32:
-        _fail("seed", "an integer in [0, 2**32)", config.seed)
-    inf = math.inf
-    _check_real(config, "actor_lr", 0.0, inf, "> 0", open_low=True)
-    _check_real(config, "critic_lr", 0.0, inf, "> 0", open_low=True)
-    _check_real(config, "cost_critic_lr", 0.0, inf, "> 0", open_low=True)
-    _check_per_constraint(config, "lagrange_lr", 0.0, inf, ">= 0")
-    _check_per_constraint(config, "lagrange_init", 0.0, inf, ">= 0")
-    if config.cost_limit is not None:
-        _check_per_constraint(config, "cost_limit", -inf, inf, "finite or None")
-    _check_per_constraint(config, "pid_kp", 0.0, inf, ">= 0")
-    _check_per_constraint(config, "pid_kd", 0.0, inf, ">= 0")
-    _check_per_constraint(config, "pid_delta_p_ema_alpha", 0.0, 0.999999, "in [0, 1)")
-    _check_per_constraint(config, "pid_delta_d_ema_alpha", 0.0, 0.999999, "in [0, 1)")
-    _check_per_constraint(config, "lagrange_max", 0.0, inf, "> 0 (inf: no cap)", True, inf=True)
-    if not _is_int(config.pid_d_delay) or config.pid_d_delay < 1:
-        _fail("pid_d_delay", "a positive integer", config.pid_d_delay)
-    _check_real(config, "gamma", 0.0, 1.0, "in (0, 1]", open_low=True)
-    _check_real(config, "gae_lambda", 0.0, 1.0, "in [0, 1]")
-    _check_real(config, "clip_eps", 0.0, inf, "> 0", open_low=True)
-    _check_real(config, "ent_coef", 0.0, inf, ">= 0")
-    _check_real(config, "vf_coef", 0.0, inf, ">= 0")
-    _check_real(config, "max_grad_norm", 0.0, inf, "> 0", open_low=True)
-    _check_real(config, "log_std_init", -inf, inf, "finite")

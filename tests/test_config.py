@@ -1,6 +1,7 @@
 """Every invalid config raises ValueError naming the field, before anything compiles."""
 
 import math
+import re
 
 import pytest
 
@@ -93,3 +94,31 @@ def test_an_env_with_its_own_preset_on_cartpoles_defaults_is_pointed_to_it():
     assert cartpole_defaults_note(Config.preset("halfcheetah-seed")) is None
     assert cartpole_defaults_note(Config()) is None
     assert cartpole_defaults_note(Config(env="cartpole_position_angle")) is None
+
+
+def test_validation_checks_each_fields_declared_allowed_values():
+    """The `allowed` a field declares (what --help and the docs' table print) is what is checked:
+    every listed choice is accepted, anything else refused; an interval's ends are accepted or
+    refused as it says."""
+    from rcpo_jax.config import Interval, OneOf, field_allowed
+
+    declared = field_allowed()
+    assert all(declared[name] is not None for name in declared), "a field without `allowed`"
+    for name, allowed in declared.items():
+        if isinstance(allowed, OneOf):
+            for value in allowed.values:
+                assert getattr(Config().replace(**{name: value}), name) == value
+            for value in ("no-such-choice", 1 if True in allowed.values else None):
+                with pytest.raises(ValueError, match=f"^{name}: must be {re.escape(str(allowed))}"):
+                    Config().replace(**{name: value})
+        elif isinstance(allowed, Interval):
+            ends = ((allowed.low, allowed.open_low, -1), (allowed.high, allowed.open_high, 1))
+            for end, open_, step in ends:
+                if not math.isfinite(end):
+                    continue
+                outside = end if open_ else end + step * (1 if allowed.integer else 1e-3)
+                with pytest.raises(ValueError, match=f"^{name}: must be "):
+                    Config().replace(**{name: outside})
+    assert Config(gamma=1.0).gamma == 1.0 and Config(gae_lambda=0.0).gae_lambda == 0.0
+    assert Config(seed=2**32 - 1).seed == 2**32 - 1 and Config(lagrange_max=math.inf)
+    assert str(declared["gamma"]) == "in (0, 1]" and str(declared["lagrange_lr"]) == ">= 0"
