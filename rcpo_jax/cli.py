@@ -336,7 +336,7 @@ class UsageError(ValueError):
 
 
 def _unrecognized(parser: argparse.ArgumentParser, command: str, unknown: list[str]) -> str:
-    """What `unknown` arguments of `command` are, with the nearest known flags."""
+    """What `unknown` arguments of `command` are, with close known flags where there are any."""
     import difflib
 
     sub = parser.commands[command]

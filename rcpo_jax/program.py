@@ -51,7 +51,36 @@ class TrainState:
 
 @struct.dataclass
 class Metrics:
-    """One update's metrics, each a scalar (a chunk of updates stacks them: `[updates]`)."""
+    """One update's metrics, each a scalar (a chunk of updates stacks them: `[updates]`).
+
+    `Result.metrics` holds these by name as numpy arrays, `[num_updates]` for `train` and
+    `[members, num_updates]` for `sweep`; the per-constraint ones get a last `[num_costs]`
+    axis when the env has several constraints.
+
+    Attributes:
+        timesteps: env steps of the member so far (all its envs together).
+        episode_return: mean return of the episodes that finished in this update's rollout;
+            an update in which none finished repeats the last value (NaN before the first).
+        episode_cost: their mean per-step cost (the seed's C), per constraint.
+        episode_length: their mean length.
+        episodes_completed: how many finished in this rollout (0: the values above are
+            repeated).
+        constraint: the estimate C the multiplier step used (`Config.constraint_estimate`),
+            NaN where there was none.
+        lagrange_multiplier: lambda after this update's step, per constraint.
+        rollout_reward: the rollout's mean per-step reward.
+        rollout_cost: the rollout's mean per-step cost, per constraint.
+        policy_loss: PPO's clipped surrogate loss.
+        value_loss: the critic's loss.
+        explained_variance: of the critic's values before the update.
+        cost_value_loss: the cost critic's loss (NaN with `advantage='penalized'`).
+        cost_explained_variance: the cost critic's explained variance (NaN likewise).
+        entropy: the policy's entropy.
+        approx_kl: approximate KL divergence between the old and new policy.
+        clip_fraction: share of samples whose ratio was clipped.
+        grad_norm: global gradient norm before clipping.
+        finite: False once the member's losses, parameters or multiplier were non-finite.
+    """
 
     timesteps: jax.Array
     episode_return: jax.Array

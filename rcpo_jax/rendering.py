@@ -2,8 +2,9 @@
 
 The episode is simulated in JAX by the same unroll as training and evaluation; the env's
 `render_state` picks what each frame needs and `render_frames` draws them (PIL for
-CartPole; MuJoCo's offscreen renderer for HalfCheetah, which needs `MUJOCO_GL=egl` on a GPU
-machine or `MUJOCO_GL=osmesa`, Debian's libosmesa6, on a CPU one).
+CartPole; MuJoCo's offscreen renderer for HalfCheetah, which needs an OpenGL context without
+a display: `MUJOCO_GL=egl`, on a GPU machine and on a CPU one alike, where osmesa failed).
+The output is a GIF.
 """
 
 from __future__ import annotations

@@ -335,7 +335,23 @@ def train(
     eval_episodes: int = 10,
     devices: Sequence[jax.Device] | None = None,
 ) -> Result:
-    """Train one agent; metrics are `[num_updates]` arrays. The options are `sweep`'s."""
+    """Train one agent with `config` and return its Result (metrics are `[num_updates]`).
+
+    `config` is a `Config` (e.g. `Config.preset("cartpole-seed")` or
+    `Config(env="cartpole", lagrange_lr=0.05)`), not an env name or a dict. The run has
+    `config.num_updates` updates: `total_timesteps` rounded up to whole rollouts of
+    `num_envs * num_steps` steps. The keyword options are `sweep`'s and change how the run
+    is carried out, never its numbers.
+
+    Raises:
+        ValueError: a Config field or an option out of range (named, with what is allowed),
+            before anything is compiled.
+        FileExistsError: `run_dir` holds files that are not a run of this library.
+        rcpo_jax.rundir.ConfigMismatchError: `resume` on a run directory of another config
+            (every differing field named).
+        rcpo_jax.rundir.CheckpointError: no checkpoint of the run directory can be read.
+        DivergenceError: the run became non-finite (with `on_divergence="raise"`).
+    """
     options = RunOptions(
         chunk_updates, progress, on_chunk, run_dir, resume, checkpoint_every, tensorboard,
         on_divergence, eval_every, eval_episodes, devices,
@@ -361,21 +377,38 @@ def sweep(
 ) -> Result:
     """Train one member per position of the axes (zipped), as one vmapped compiled program.
 
-    `sweep(config, seed=[0, 1, 2], lagrange_lr=[0.0, 0.0, 0.05])`: every keyword that is
-    not an option below is an axis over a traced Config field; all axes have one length.
-    Options (also `train`'s):
-      chunk_updates: updates per compiled chunk (default about a tenth of the run);
-      progress: False, True or 'table' (a row per chunk), 'bar' (tqdm);
-      on_chunk: callback(steps, metrics of the chunk) after every chunk;
-      run_dir: directory for config, logs, checkpoints and the final policy;
-      resume: continue the run in run_dir from its newest checkpoint (a run_dir without a
-        run starts one, so a script may pass resume=True on every launch);
-      checkpoint_every: chunks between checkpoints (0 = only at the end);
-      tensorboard: also write TensorBoard events to run_dir;
-      on_divergence: 'raise' (DivergenceError) or 'freeze' the non-finite member;
-      eval_every: evaluate every N chunks (0 = never), on eval_episodes episodes;
-      devices: devices to shard the member axis over (default all local devices; the
-        member count is padded to a multiple of theirs and the padding dropped).
+    `sweep(config, seed=[0, 1, 2], lagrange_lr=[0.0, 0.0, 0.05])` trains 3 members: every
+    keyword that is not an option below is an axis over a traced Config field, and member i
+    takes the i-th value of every axis (all axes have one length). `grid(...)` turns axes
+    into their product. The compiled program is the same for any number of members and any
+    values of the axes.
+
+    Args:
+        config: the Config every member starts from.
+        chunk_updates: updates per compiled chunk, one progress row each (default: about a
+            tenth of the run); one compiled chunk serves every chunk.
+        progress: False (quiet), True or 'table' (a row per chunk), 'bar' (tqdm).
+        on_chunk: `callback(steps, metrics)` after every chunk, with the chunk's metrics.
+        run_dir: directory for the config, `metrics.jsonl`, checkpoints and the final policy.
+        resume: continue the run in `run_dir` from its newest readable checkpoint (a
+            `run_dir` without a run starts one, so a script may pass `resume=True` on every
+            launch).
+        checkpoint_every: chunks between checkpoints (0: only at the end).
+        tensorboard: also write TensorBoard events to `run_dir` (the `tensorboard` extra).
+        on_divergence: 'raise' (DivergenceError) or 'freeze' (the non-finite member keeps
+            its last finite state and the others go on).
+        eval_every: evaluate every N chunks (0: never), on `eval_episodes` fresh episodes.
+        eval_episodes: episodes per periodic evaluation.
+        devices: devices to shard the member axis over (default: all devices; the member
+            count is padded to a multiple of theirs and the padding dropped).
+        **axes: the sweep axes, one list per traced Config field.
+
+    Returns:
+        A Result whose arrays have a leading member axis; `Result.member(i)` is one member.
+
+    Raises:
+        ValueError: a static field as an axis, axes of different lengths, a value out of
+            range (named), before anything is compiled; and `train`'s errors.
     """
     options = RunOptions(
         chunk_updates, progress, on_chunk, run_dir, resume, checkpoint_every, tensorboard,

@@ -147,7 +147,7 @@ class _StateEnv(Env):
 
     def render_frames(self, states, width: int, height: int) -> list:
         """Frames from the wrapped env's own `render(trajectory, height, width)` (Brax and
-        Playground draw with MuJoCo's renderer: MUJOCO_GL=egl or osmesa where no display)."""
+        Playground draw with MuJoCo's renderer: MUJOCO_GL=egl where there is no display)."""
         from PIL import Image
 
         steps = len(jax.tree.leaves(states)[0])

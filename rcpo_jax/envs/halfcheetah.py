@@ -133,7 +133,7 @@ class HalfCheetah(Env):
         return timestep.env_state.qpos
 
     def render_frames(self, states, width: int, height: int) -> list:
-        """Frames from MuJoCo C's offscreen renderer (needs MUJOCO_GL=egl or osmesa)."""
+        """Frames from MuJoCo C's offscreen renderer (without a display: MUJOCO_GL=egl)."""
         from PIL import Image
 
         mujoco, _ = _mujoco()
