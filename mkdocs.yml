@@ -36,8 +36,6 @@ markdown_extensions:
       permalink: true
   - pymdownx.highlight
   - pymdownx.superfences
-  - pymdownx.arithmatex:
-      generic: true
 
 plugins:
   - search

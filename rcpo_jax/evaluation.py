@@ -51,6 +51,10 @@ def evaluate(
     as the episode's cost sum and as its per-step average (what the constraint limits).
     `simulator="mujoco"` runs the episodes on MuJoCo's C simulator through Gymnasium
     instead of MJX (HalfCheetah envs; see `rcpo_jax.reference`).
+
+    Each dict holds `episodes`, `return_mean`, `return_std`, `cost_mean` (the mean of each
+    episode's cost sum, Safety-Gymnasium's episode cost), `cost_per_step_mean` and
+    `cost_per_step_std` (each episode's per-step average: the seed's C) and `length_mean`.
     """
     from rcpo_jax import reference
 

@@ -1,5 +1,13 @@
-"""The README's blocks marked runnable run as written (CPU-sized), in a fresh folder."""
+"""The README's and the docs pages' examples run as written (CPU-sized), in a fresh folder.
 
+Every ```python block of a page runs (a page's blocks in order, as one script), unless the
+line before it is `<!-- not-run: why -->`; a ```bash block runs line by line when the line
+before it is `<!-- runnable ... -->`. The generated parts of the site cover what they claim.
+"""
+
+import dataclasses
+import glob
+import importlib.util
 import os
 import re
 import shlex
@@ -9,40 +17,129 @@ import sys
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-MARK = "<!-- runnable"
+PAGES = ["README.md", *sorted(os.path.relpath(p, ROOT) for p in glob.glob(f"{ROOT}/docs/*.md"))]
+BLOCK = re.compile(r"(?:<!-- ([\w-]+)[^\n]*-->\n)?```(\w+)\n(.*?)```", re.S)
+ACTIVATE = "source .venv/bin/activate"
 
 
-def runnable_blocks() -> list[tuple[str, str]]:
-    """(language, code) of every fenced block right after a `<!-- runnable ... -->` line."""
-    text = open(os.path.join(ROOT, "README.md")).read()
-    pattern = re.compile(re.escape(MARK) + r"[^\n]*-->\n```(\w+)\n(.*?)```", re.S)
-    return pattern.findall(text)
+def blocks(page: str) -> list[tuple[str, str, str]]:
+    """(marker, language, code) of every fenced block of `page` (marker: '' when none)."""
+    return BLOCK.findall(open(os.path.join(ROOT, page)).read())
 
 
-def test_the_readme_marks_its_runnable_blocks():
-    languages = [lang for lang, _ in runnable_blocks()]
-    assert languages.count("python") >= 2 and languages.count("bash") >= 1, languages
+def python_script(page: str) -> str:
+    """The page's python blocks that are meant to run, joined in order."""
+    return "\n".join(
+        code for mark, lang, code in blocks(page) if lang == "python" and mark != "not-run"
+    )
 
 
-@pytest.mark.timeout(900)
-@pytest.mark.parametrize("index", range(len(runnable_blocks())))
-def test_runnable_block(index, tmp_path):
-    language, code = runnable_blocks()[index]
-    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT}
-    if language == "python":
-        script = tmp_path / "block.py"
-        script.write_text(code)
-        proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
-                              capture_output=True, text=True, timeout=800)  # fmt: skip
-        assert proc.returncode == 0, proc.stderr[-4000:]
-        return
-    for line in code.splitlines():
-        command = line.split("  #")[0].strip()
-        if not command:
+def bash_lines(page: str) -> list[str]:
+    """The commands of the page's bash blocks marked runnable (comments dropped)."""
+    lines = []
+    for mark, lang, code in blocks(page):
+        if lang == "bash" and mark == "runnable":
+            lines += [c for c in (line.split("  #")[0].strip() for line in code.splitlines()) if c]
+    return lines
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT}
+
+
+def _hooks():
+    spec = importlib.util.spec_from_file_location("docs_hooks", f"{ROOT}/scripts/docs_hooks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_pages_have_examples_and_mark_them():
+    assert python_script("README.md") and bash_lines("README.md")
+    assert bash_lines("docs/cli.md")
+    for page in ("docs/getting-started.md", "docs/api.md", "docs/own-env.md"):
+        assert python_script(page), page
+    marks = {mark for page in PAGES for mark, _, _ in blocks(page)}
+    assert marks <= {"", "runnable", "not-run"}, marks  # a misspelt marker would run or hide
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("page", [p for p in PAGES if python_script(p)])
+def test_python_examples_run(page, tmp_path):
+    script = tmp_path / "page.py"
+    script.write_text(python_script(page))
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=_env(),
+                          capture_output=True, text=True, timeout=550)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-4000:]
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("page", [p for p in PAGES if bash_lines(p)])
+def test_command_line_examples_run(page, tmp_path):
+    for command in bash_lines(page):
+        if command == ACTIVATE:
             continue
         argv = shlex.split(command)
         assert argv[:3] == ["python", "-m", "rcpo_jax"], command
-        proc = subprocess.run([sys.executable, *argv[1:]], cwd=tmp_path, env=env,
-                              capture_output=True, text=True, timeout=400)  # fmt: skip
+        proc = subprocess.run([sys.executable, *argv[1:]], cwd=tmp_path, env=_env(),
+                              capture_output=True, text=True, timeout=300)  # fmt: skip
         assert proc.returncode == 0, (command, proc.stderr[-4000:])
         assert "Traceback" not in proc.stderr, (command, proc.stderr[-4000:])
+
+
+def test_command_line_examples_say_which_python():
+    """A page's bash blocks use bare `python -m rcpo_jax` only after activating the venv."""
+    for page in PAGES:
+        active = False
+        for _, lang, code in blocks(page):
+            lines = [line.split("  #")[0].strip() for line in code.splitlines()]
+            for line in lines if lang == "bash" else ():
+                active = active or line == ACTIVATE
+                assert active or not line.startswith("python -m rcpo_jax"), (page, line)
+
+
+def test_the_readme_fits_a_screen_and_links_what_exists():
+    text = open(os.path.join(ROOT, "README.md")).read()
+    assert len(text.splitlines()) <= 250
+    first = ("scripts/setup.sh && .venv/bin/python -m rcpo_jax train --preset cartpole-seed",
+             "scripts/setup.sh dev && .venv/bin/python -m pytest")  # fmt: skip
+    assert all(command in text for command in first)
+    links = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+    local = [link for link in links if "://" not in link]
+    assert any(link.startswith("benchmarks/results/") for link in local)
+    assert any(link.startswith("docs/") for link in local)
+    for link in local:
+        assert os.path.exists(os.path.join(ROOT, link)), link
+
+
+def test_the_config_table_lists_every_field_as_declared():
+    from rcpo_jax.config import Config, field_allowed
+
+    rows = {}
+    for line in _hooks().config_table().splitlines()[2:]:
+        cells = [c.strip() for c in line.strip("|").split(" | ")]
+        rows[cells[0].strip("`")] = cells
+    fields = dataclasses.fields(Config)
+    assert list(rows) == [f.name for f in fields]
+    for f in fields:
+        _, kind, default, allowed, _ = rows[f.name]
+        assert kind.startswith("static" if f.metadata["static"] else "traced"), f.name
+        assert repr(f.default) in default or f"'{f.default}'" in default, (f.name, default)
+        assert allowed.replace("\\|", "|") == str(field_allowed()[f.name]), f.name
+
+
+def test_the_generated_parts_cover_the_presets_envs_and_commands():
+    from rcpo_jax import envs, presets
+    from rcpo_jax.cli import build_parser
+
+    hooks = _hooks()
+    tables = {name: hooks.expand(f"<!-- generated: {name} -->") for name in hooks.GENERATORS}
+    assert all(f"| `{name}` |" in tables["presets-table"] for name in presets.names())
+    assert all(f"| `{name}` |" in tables["envs-table"] for name in envs.names())
+    for command in build_parser().commands:
+        assert f"### `{command}`" in tables["cli-help"], command
+    assert "--lagrange-lr" in tables["cli-help"]
+    with pytest.raises(ValueError, match="unknown name 'nope'"):
+        hooks.expand("<!-- generated: nope -->")
+    for page in PAGES[1:]:
+        assert not hooks.MARK.search(hooks.expand(open(os.path.join(ROOT, page)).read())), page
