@@ -26,7 +26,6 @@ from rcpo_jax.config import (
     per_constraint_field_names,
     static_field_names,
 )
-from rcpo_jax.reference import SIMULATORS
 
 
 def per_constraint_value(text: str) -> float | tuple[float, ...]:
@@ -392,10 +391,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the episodes' starts (%(default)s)")
     p.add_argument(
         "--simulator",
-        choices=SIMULATORS,
-        default="mjx",
-        help="mjx: the env as trained (MJX for halfcheetah envs, JAX for the others); mujoco: "
-        "MuJoCo C via Gymnasium (halfcheetah envs)",
+        default=None,
+        help="mujoco: run the episodes on MuJoCo C via Gymnasium (halfcheetah envs); default: "
+        "the env as trained, on its own simulator (mjx for halfcheetah envs, jax for cartpole "
+        'envs); the JSON\'s "simulator" says which ran',
     )
     p = sub.add_parser("plot", help="plot return, cost and lambda of a run directory")
     p.add_argument("--run-dir", required=True, help="a run directory (train/sweep --run-dir)")
@@ -528,16 +527,9 @@ def _dispatch(args) -> int:
         if args.episodes <= 0:
             raise ValueError(f"--episodes: must be a positive integer (got {args.episodes})")
         policy = _policy_from(args)
-        stats = evaluate(
-            policy.params,
-            policy.config,
-            args.episodes,
-            not args.stochastic,
-            args.seed,
-            simulator=args.simulator,
-        )
-        where = {"env": policy.config.env, "member": policy.member, "simulator": args.simulator}
-        print(json.dumps({**where, **stats}, indent=1))
+        deterministic = not args.stochastic
+        stats = evaluate(policy, None, args.episodes, deterministic, args.seed, args.simulator)
+        print(json.dumps({"env": policy.config.env, "member": policy.member, **stats}, indent=1))
         return 0
     if args.command == "plot":
         from rcpo_jax.rundir import load_run

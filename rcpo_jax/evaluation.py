@@ -36,49 +36,86 @@ def _episodes_fn(config: Config, num_episodes: int, deterministic: bool, members
     return jax.jit(jax.vmap(episodes, in_axes=(0, None)))
 
 
+def member_label(axes: dict[str, list] | None, index: int | None) -> dict[str, Any]:
+    """`{"member": index, "sweep": {axis: value}}` of a sweep member; {} for a single run."""
+    if not axes or index is None:
+        return {}
+    return {"member": int(index), "sweep": {k: v[index] for k, v in axes.items()}}
+
+
+def _source(thing: Any, config: Config | None) -> tuple[Config, Any, dict | None, list[dict]]:
+    """(config, params, axes of a sweep Result or None, labels) of what `evaluate` was given."""
+    from rcpo_jax.policy_io import Policy
+    from rcpo_jax.result import Result
+
+    if isinstance(thing, Result):
+        if thing.is_sweep:
+            labels = [member_label(thing.axes, i) for i in range(thing.num_members)]
+            return config or thing.config, thing.params, thing.axes, labels
+        return config or thing.config, thing.params, None, [{}]
+    if isinstance(thing, Policy):  # a loaded policy is one member (load picks it)
+        return config or thing.config, thing.params, None, [member_label(thing.axes, thing.member)]
+    if config is None:
+        raise ValueError(
+            "config: evaluate(params, ...) needs the Config the params came from; or pass a "
+            f"Result or a Policy (rcpo_jax.load) (got {type(thing).__name__} alone)"
+        )
+    return config, thing, None, [{}]
+
+
 def evaluate(
     result_or_params: Any,
     config: Config | None = None,
     num_episodes: int = 10,
     deterministic: bool = True,
     seed: int = 0,
-    simulator: str = "mjx",
-) -> dict[str, float] | list[dict[str, float]]:
+    simulator: str | None = None,
+) -> dict[str, Any] | list[dict[str, Any]]:
     """Run `num_episodes` fresh episodes in parallel: mean/std of return and cost.
 
-    Pass a Result, or params with their config. For a sweep Result every member is evaluated
-    in one vmapped program and a list (one dict per member) comes back. The cost is reported
-    as the episode's cost sum and as its per-step average (what the constraint limits).
-    `simulator="mujoco"` runs the episodes on MuJoCo's C simulator through Gymnasium
-    instead of MJX (HalfCheetah envs; see `rcpo_jax.reference`).
+    Pass a Result, a Policy (what `rcpo_jax.load` returns) or params with their config. For a
+    sweep Result every member is evaluated in one vmapped program and a list comes back, one
+    dict per member, labelled with its index (`"member"`) and its swept values (`"sweep"`,
+    e.g. `{"lagrange_init": 0.1}`); a Policy loaded from a sweep carries the same labels. The
+    cost is reported as the episode's cost sum and as its per-step average (what the
+    constraint limits). `simulator`: None (default) runs the env as trained, on its own
+    simulator; "mujoco" runs the episodes on MuJoCo's C simulator through Gymnasium instead
+    (HalfCheetah envs; see `rcpo_jax.reference`). Each dict's `"simulator"` says what
+    simulated the episodes: "jax" (CartPole and other pure-JAX envs), "mjx", "brax-<backend>"
+    or "mujoco".
     """
     from rcpo_jax import reference
 
-    if simulator not in reference.SIMULATORS:
-        raise ValueError(f"simulator: must be one of {reference.SIMULATORS} (got {simulator!r})")
-    members = None
-    if hasattr(result_or_params, "params"):
-        config = config or result_or_params.config
-        params = result_or_params.params
-        members = result_or_params.num_members if result_or_params.is_sweep else None
-    else:
-        params = result_or_params
-        if config is None:
-            raise ValueError("config: evaluate(params, ...) needs the Config the params came from")
+    config, params, axes, labels = _source(result_or_params, config)
+    own = acting.make_env(config).simulator
+    if simulator not in (None, own, *reference.SIMULATORS):
+        raise ValueError(
+            f"simulator: must be None (the env's own, {own!r} for {config.env!r}) or 'mujoco' "
+            f"(got {simulator!r})"
+        )
+    if simulator == "mjx" and own != "mjx":
+        raise ValueError(
+            f"simulator: {config.env!r} is simulated in {own!r}, not MJX; leave simulator "
+            "out (None) to run it as trained"
+        )
     if not isinstance(num_episodes, int) or isinstance(num_episodes, bool) or num_episodes <= 0:
         raise ValueError(f"num_episodes: must be a positive integer (got {num_episodes!r})")
+    members = len(labels) if axes else None
     if simulator == "mujoco":
         reference.reference_spec(config)  # fails here, clearly, for other envs
         if members is not None:
             params = jax.tree.map(lambda x: x[:members], params)
         stats = reference.run_episodes(config, params, num_episodes, members, deterministic, seed)
-        if members is None:
-            return summarize(stats)
-        return [summarize([x[i] for x in stats]) for i in range(members)]
-    if members is not None:
-        return evaluate_members(config, params, members, num_episodes, deterministic, seed)
-    fn = _episodes_fn(acting.acting_only(config), num_episodes, bool(deterministic), None)
-    return summarize(fn(params, jax.random.PRNGKey(seed)))
+        rows = [stats] if members is None else [[x[i] for x in stats] for i in range(members)]
+        rows = [summarize(r) for r in rows]
+    elif members is not None:
+        rows = evaluate_members(config, params, members, num_episodes, deterministic, seed)
+    else:
+        fn = _episodes_fn(acting.acting_only(config), num_episodes, bool(deterministic), None)
+        rows = [summarize(fn(params, jax.random.PRNGKey(seed)))]
+    where = "mujoco" if simulator == "mujoco" else own
+    rows = [{**label, "simulator": where, **row} for label, row in zip(labels, rows, strict=True)]
+    return rows if members is not None else rows[0]
 
 
 def evaluate_members(

@@ -90,6 +90,31 @@ class RunOptions:
             raise ValueError("devices: must name at least one device")
 
 
+def check_config(config: Any, caller: str) -> None:
+    """TypeError naming what `train`/`sweep` take when `config` is not a Config."""
+    if isinstance(config, Config):
+        return
+    from rcpo_jax.envs import names as env_names
+
+    hint = "build one with rcpo_jax.Config(env=..., ...) or rcpo_jax.Config.preset(name)"
+    if isinstance(config, str) and config in presets.PRESETS:
+        hint = f"for the preset, pass rcpo_jax.Config.preset({config!r})"
+    elif isinstance(config, str) and config in env_names():
+        preset = presets.ENV_DEFAULTS.get(config)
+        hint = (
+            f"for this env, pass rcpo_jax.Config.preset({preset!r}) (its own defaults) "
+            f"or rcpo_jax.Config(env={config!r}, ...)"
+            if preset
+            else f"for this env, pass rcpo_jax.Config(env={config!r}, ...)"
+        )
+    elif isinstance(config, dict):
+        hint = "for a dict of fields, pass rcpo_jax.Config(**fields) (each field is checked)"
+    raise TypeError(
+        f"config: {caller} takes a rcpo_jax.Config (got {type(config).__name__} "
+        f"{config!r:.60}); {hint}"
+    )
+
+
 def default_chunk_updates(num_updates: int, rows: int = 10) -> int:
     """Chunk size giving about `rows` progress rows."""
     return max(1, -(-num_updates // rows))
@@ -335,7 +360,12 @@ def train(
     eval_episodes: int = 10,
     devices: Sequence[jax.Device] | None = None,
 ) -> Result:
-    """Train one agent; metrics are `[num_updates]` arrays. The options are `sweep`'s."""
+    """Train one agent; metrics are `[num_updates]` arrays. The options are `sweep`'s.
+
+    `config` is a `Config` (`Config(env=..., ...)` or `Config.preset(name)`); anything else
+    (an env name, a dict) is a TypeError that says how to build one.
+    """
+    check_config(config, "train")
     options = RunOptions(
         chunk_updates, progress, on_chunk, run_dir, resume, checkpoint_every, tensorboard,
         on_divergence, eval_every, eval_episodes, devices,
@@ -361,7 +391,8 @@ def sweep(
 ) -> Result:
     """Train one member per position of the axes (zipped), as one vmapped compiled program.
 
-    `sweep(config, seed=[0, 1, 2], lagrange_lr=[0.0, 0.0, 0.05])`: every keyword that is
+    `sweep(config, seed=[0, 1, 2], lagrange_lr=[0.0, 0.0, 0.05])`: `config` is a `Config`
+    (as for `train`), the base of every member; every keyword that is
     not an option below is an axis over a traced Config field; all axes have one length.
     Options (also `train`'s):
       chunk_updates: updates per compiled chunk (default about a tenth of the run);
@@ -377,6 +408,7 @@ def sweep(
       devices: devices to shard the member axis over (default all local devices; the
         member count is padded to a multiple of theirs and the padding dropped).
     """
+    check_config(config, "sweep")
     options = RunOptions(
         chunk_updates, progress, on_chunk, run_dir, resume, checkpoint_every, tensorboard,
         on_divergence, eval_every, eval_episodes, devices,

@@ -13,3 +13,31 @@ try:  # Gymnasium's reference envs compile the same MJCF: keep MuJoCo's log out 
     mujoco.set_mju_user_warning(lambda message: warnings.warn(f"MuJoCo: {message}", stacklevel=1))
 except ModuleNotFoundError:
     pass
+
+import pytest  # noqa: E402
+
+# One tiny CartPole run and one tiny sweep, trained once per session and shared by the tests
+# that only read them (evaluate, save/load, plot, labels): each would otherwise compile its own.
+TINY_STEPS = 8 * 32 * 6
+
+
+@pytest.fixture(scope="session")
+def tiny_config():
+    from rcpo_jax import Config
+
+    return Config(total_timesteps=TINY_STEPS, num_envs=8, num_steps=32)
+
+
+@pytest.fixture(scope="session")
+def tiny_result(tiny_config):
+    import rcpo_jax
+
+    return rcpo_jax.train(tiny_config)
+
+
+@pytest.fixture(scope="session")
+def tiny_sweep(tiny_config):
+    """Two members: seed 0 at lambda 0 and seed 1 at lambda 2."""
+    import rcpo_jax
+
+    return rcpo_jax.sweep(tiny_config, seed=[0, 1], lagrange_init=[0.0, 2.0])

@@ -410,4 +410,4 @@ def test_unknown_flag_names_the_nearest_flag_and_the_commands_help(capsys):
 def test_cli_eval_names_the_env_and_member(runs, capsys):
     assert main(["eval", "--run-dir", str(runs / "sweep"), "--member", "1", "--episodes", "1"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["env"] == "cartpole" and out["member"] == 1 and out["simulator"] == "mjx"
+    assert out["env"] == "cartpole" and out["member"] == 1 and out["simulator"] == "jax"

@@ -177,6 +177,12 @@ def _peel(env: Any) -> tuple[Any, int | None]:
     return env, limit
 
 
+def simulator(raw: Any) -> str:
+    """What steps a Brax or Playground env: "brax-<backend>" for a Brax pipeline, else "mjx"."""
+    backend = getattr(raw, "backend", None)
+    return f"brax-{backend}" if isinstance(backend, str) else "mjx"
+
+
 def _state_adapter(
     env: Any,
     cost: CostFn | str,
@@ -193,6 +199,7 @@ def _state_adapter(
     if isinstance(cost, str):
         cost = _named_cost(cost, lambda s: s.metrics, lambda s: s.info)
     attrs = {
+        "simulator": simulator(raw),
         "wrapped": raw,
         "cost_fn": staticmethod(cost),
         "clip_actions": clip_actions,

@@ -79,6 +79,9 @@ class Env:
     # limit is a tuple of that length; with one, the cost is a scalar.
     num_costs: ClassVar[int] = 1
     default_cost_limit: ClassVar[float | tuple[float, ...]] = 0.0
+    # What steps the dynamics (reported by evaluation): "jax" for envs written in plain JAX,
+    # "mjx" for MuJoCo MJX ones, "brax-<backend>" for Brax pipelines.
+    simulator: ClassVar[str] = "jax"
 
     @property
     def cost_shape(self) -> tuple[int, ...]:

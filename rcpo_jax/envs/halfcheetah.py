@@ -112,6 +112,7 @@ class HalfCheetah(Env):
     action_size: ClassVar[int] = 6
     discrete: ClassVar[bool] = False
     default_cost_limit: ClassVar[float] = 0.25
+    simulator: ClassVar[str] = "mjx"
 
     def __post_init__(self) -> None:
         load_model(self.solver_iterations, self.solver_ls_iterations)  # fail early, load once
