@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 import warnings
@@ -17,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from rcpo_jax import envs, presets, rundir
+from rcpo_jax import envs, jsonio, presets, rundir
 from rcpo_jax.acting import make_env
 from rcpo_jax.config import (
     Config,
@@ -233,7 +232,7 @@ def _write_json(result, path: str) -> None:
         "metrics": {k: np.asarray(v).tolist() for k, v in result.metrics.items()},
     }
     with open(path, "x") as f:  # never overwrite what a user saved
-        json.dump(data, f)
+        jsonio.dump(data, f)
 
 
 def check_new_path(flag: str, path: str | None) -> None:
@@ -529,7 +528,7 @@ def _dispatch(args) -> int:
         policy = _policy_from(args)
         deterministic = not args.stochastic
         stats = evaluate(policy, None, args.episodes, deterministic, args.seed, args.simulator)
-        print(json.dumps({"env": policy.config.env, "member": policy.member, **stats}, indent=1))
+        print(jsonio.dumps({"env": policy.config.env, "member": policy.member, **stats}, indent=1))
         return 0
     if args.command == "plot":
         from rcpo_jax.rundir import load_run
@@ -541,7 +540,8 @@ def _dispatch(args) -> int:
 
     check_new_path("--out", args.out)
     policy = _policy_from(args)
-    print(json.dumps(render(policy, args.out, steps=args.steps, every=args.every, seed=args.seed)))
+    totals = render(policy, args.out, steps=args.steps, every=args.every, seed=args.seed)
+    print(jsonio.dumps(totals))
     return 0
 
 

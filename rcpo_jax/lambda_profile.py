@@ -12,13 +12,13 @@ and where the learned multiplier lands on it.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
+from rcpo_jax import jsonio
 from rcpo_jax.config import Config
 from rcpo_jax.result import Result
 
@@ -181,5 +181,5 @@ def plot_profile(data: dict[str, Any], path: str, *, overwrite: bool = False) ->
 def write_json(prof: LambdaProfile, path: str) -> str:
     """Save the profile's numbers (never over an existing file)."""
     with open(path, "x") as f:
-        json.dump(prof.to_json(), f, indent=1)
+        jsonio.dump(prof.to_json(), f, indent=1)
     return path

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import shutil
 from typing import Any
@@ -13,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
-from rcpo_jax import acting
+from rcpo_jax import acting, jsonio
 from rcpo_jax.config import Config
 from rcpo_jax.normalize import RunningStats
 
@@ -51,7 +50,7 @@ def save(result: Any, path: str, *, overwrite: bool = False) -> str:
     os.makedirs(path)
     meta = {"format": FORMAT, "config": result.config.to_dict(), "axes": result.axes}
     with open(os.path.join(path, "policy.json"), "w") as f:
-        json.dump(meta, f, indent=1)
+        jsonio.dump(meta, f, indent=1)
     state = serialization.to_state_dict(jax.tree.map(np.asarray, result.params))
     with open(os.path.join(path, "params.msgpack"), "wb") as f:
         f.write(serialization.msgpack_serialize(state))
@@ -64,7 +63,7 @@ def load(path: str, member: int | None = None) -> Policy:
     if not os.path.exists(meta_path):
         raise FileNotFoundError(f"path: {path} holds no saved policy (no policy.json)")
     with open(meta_path) as f:
-        meta = json.load(f)
+        meta = jsonio.load(f)
     if meta.get("format") != FORMAT:
         raise ValueError(f"path: {path} is format {meta.get('format')!r}, expected {FORMAT!r}")
     with open(os.path.join(path, "params.msgpack"), "rb") as f:

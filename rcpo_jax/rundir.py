@@ -31,6 +31,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from rcpo_jax import jsonio
 from rcpo_jax.config import Config
 from rcpo_jax.result import Result
 
@@ -89,7 +90,7 @@ def _extension(saved: dict[str, Any], current: dict[str, Any]) -> str | None:
 def _write_json(path: str, data: Any) -> None:
     """Write JSON atomically (a temporary file renamed into place)."""
     with open(path + ".tmp", "w") as f:
-        json.dump(data, f, indent=1)
+        jsonio.dump(data, f, indent=1)
     os.replace(path + ".tmp", path)
 
 
@@ -107,7 +108,7 @@ def read_saved(path: str) -> dict[str, Any]:
     config_path = os.path.join(path, CONFIG_FILE)
     try:
         with open(config_path) as f:
-            saved = json.load(f)
+            saved = jsonio.load(f)
         saved["config"]
     except (json.JSONDecodeError, KeyError, TypeError) as err:
         raise CheckpointError(
@@ -159,7 +160,7 @@ class RunDir:
         else:
             os.makedirs(self.path, exist_ok=True)
             with open(config_path, "x") as f:
-                json.dump(self.description, f, indent=1)
+                jsonio.dump(self.description, f, indent=1)
         self.checkpoint_dir = os.path.join(self.path, "checkpoints")
         self.writer = None
         if tensorboard:
@@ -225,7 +226,7 @@ class RunDir:
     def _read(self, update: int, abstract_state: Any) -> tuple[Any, dict[str, np.ndarray]]:
         path = self._state_path(update)
         with open(os.path.join(path, "manifest.json")) as f:
-            manifest = json.load(f)
+            manifest = jsonio.load(f)
         if manifest.get("format") != FORMAT or manifest.get("update") != update:
             raise ValueError(f"manifest says {manifest.get('format')!r}, update "
                              f"{manifest.get('update')!r}")  # fmt: skip
@@ -298,7 +299,7 @@ class RunDir:
         with open(os.path.join(self.path, METRICS_FILE), "a") as f:
             for u in range(updates):
                 row = {k: np.asarray(metrics[k][:, u]).tolist() for k in names}
-                f.write(json.dumps(row, allow_nan=True) + "\n")
+                f.write(jsonio.dumps(row) + "\n")
         if self.writer is not None:
             for u in range(updates):
                 step = int(metrics["timesteps"][0, u])
@@ -318,10 +319,10 @@ def read_log(path: str) -> dict[str, np.ndarray]:
     if not os.path.exists(log_path):
         raise FileNotFoundError(f"run_dir: {path} holds no {METRICS_FILE} (not a run directory?)")
     with open(log_path) as f:
-        rows = [json.loads(line) for line in f if line.strip()]
+        rows = [jsonio.loads(line) for line in f if line.strip()]
     if not rows:
         raise ValueError(f"run_dir: {log_path} is empty (the run logged no update yet)")
-    return {k: np.asarray([r[k] for r in rows]).T for k in rows[0]}
+    return {k: jsonio.as_array([r[k] for r in rows]).T for k in rows[0]}
 
 
 def load_run(path: str) -> Result:
@@ -330,7 +331,7 @@ def load_run(path: str) -> Result:
     if not os.path.exists(config_path):
         raise FileNotFoundError(f"run_dir: {path} holds no {CONFIG_FILE} (not a run directory)")
     with open(config_path) as f:
-        saved = json.load(f)
+        saved = jsonio.load(f)
     config, axes = Config.from_dict(saved["config"]), saved["axes"]
     metrics = read_log(path)
     if not axes:

@@ -11,7 +11,6 @@ import dataclasses
 import functools
 import importlib.util
 import itertools
-import json
 import os
 import time
 import warnings
@@ -22,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rcpo_jax import presets
+from rcpo_jax import jsonio, presets
 from rcpo_jax import progress as progress_lib
 from rcpo_jax.acting import make_env
 from rcpo_jax.compiling import compiled, enable_compilation_cache, member_sharding, state_shapes
@@ -297,7 +296,7 @@ def run_members(
                 eval_seconds += time.perf_counter() - eval_start
                 if directory:
                     with open(os.path.join(directory.path, "eval.jsonl"), "a") as f:
-                        f.write(json.dumps(evaluations[-1]) + "\n")
+                        f.write(jsonio.dumps(evaluations[-1]) + "\n")
             steps = done * config.batch_size
             last = {k: v[:, -1] for k, v in metrics.items()}
             if meter:

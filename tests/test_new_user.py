@@ -75,3 +75,46 @@ def test_evaluate_of_bare_params_asks_for_their_config():
         rcpo_jax.evaluate({"actor": np.zeros(3)})
     with pytest.raises(ValueError, match="simulator: must be None"):
         rcpo_jax.evaluate({}, Config(), simulator="bullet")
+
+
+def _strict(text):
+    """json.loads that refuses NaN and Infinity, as jq and browsers do."""
+
+    def refuse(name):
+        raise ValueError(f"not strict JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_run_files_are_strict_json_and_old_files_still_load(tmp_path, capsys):
+    # 8-step rollouts: no CartPole episode ends in the first update, so its episode return is
+    # undefined (NaN); lagrange_max is inf by default.
+    flags = ["--total-timesteps", "96", "--num-envs", "4", "--num-steps", "8", "--quiet"]
+    run, out = tmp_path / "run", tmp_path / "m.json"
+    assert main(["train", *flags, "--run-dir", str(run), "--json", str(out)]) == 0
+    capsys.readouterr()
+    lines = (run / "metrics.jsonl").read_text().splitlines()
+    rows = [_strict(line) for line in lines]
+    assert rows[0]["episode_return"] == [None]  # undefined before any episode ended
+    saved = _strict((run / "config.json").read_text())
+    assert saved["config"]["lagrange_max"] == "Infinity"
+    assert _strict((run / "policy" / "policy.json").read_text())["config"]["lagrange_max"]
+    assert _strict(out.read_text())["metrics"]["episode_return"][0] is None
+    loaded = rcpo_jax.load_run(str(run))
+    assert np.isnan(loaded.metrics["episode_return"][0])
+    assert loaded.config.lagrange_max == float("inf")
+    assert rcpo_jax.load(str(run / "policy")).config.lagrange_max == float("inf")
+
+    # The same run directory as earlier versions wrote it (bare NaN and Infinity) still loads
+    # and resumes.
+    old = {"config": {**saved["config"], "lagrange_max": float("inf")}, "axes": None}
+    (run / "config.json").write_text(json.dumps(old))
+    (run / "metrics.jsonl").write_text(
+        "".join(line.replace("null", "NaN") + "\n" for line in lines)
+    )
+    assert "NaN" in (run / "metrics.jsonl").read_text()
+    again = rcpo_jax.load_run(str(run))
+    for name, values in loaded.metrics.items():
+        np.testing.assert_array_equal(again.metrics[name], values)
+    assert main(["train", "--run-dir", str(run), "--resume", "--quiet"]) == 0
+    assert "nothing left to train" in capsys.readouterr().out
