@@ -89,7 +89,7 @@ def config_from_args(args: argparse.Namespace, saved: dict[str, Any] | None = No
     else:
         if preset is None and args.env in presets.ENV_DEFAULTS:
             preset = presets.ENV_DEFAULTS[args.env]
-            if preset != args.env:
+            if presets.PRESETS[preset]:  # not Config's own defaults
                 note = f"--env {args.env}: starting from preset {preset}"
                 if not Config.preset(preset).lagrange_lr and args.lagrange_lr is None:
                     note += " (lagrange_lr 0: lambda stays fixed; pass --lagrange-lr for RCPO)"

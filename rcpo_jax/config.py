@@ -147,7 +147,9 @@ class Config:
 
     def replace(self, **changes: Any) -> Config:
         """A copy with some fields changed (validated)."""
-        return dataclasses.replace(self, **changes)  # through __init__: names checked there
+        new = dataclasses.replace(self, **changes)  # through __init__: names checked there
+        _set_origins(new, {**self._origins, **dict.fromkeys(changes, CHOSEN)})
+        return new
 
     @property
     def batch_size(self) -> int:
@@ -223,7 +225,10 @@ class Config:
         """A named preset (see rcpo_jax.presets.PRESETS), optionally with fields changed."""
         if name not in presets.PRESETS:
             raise ValueError(f"preset: must be one of {presets.names()} (got {name!r})")
-        return cls(**presets.PRESETS[name]).replace(**changes)
+        fields = presets.PRESETS[name]
+        config = cls(**fields)
+        _set_origins(config, dict.fromkeys(fields, fields.get("env", DEFAULTS_ENV)))
+        return config.replace(**changes)
 
     def member(self, axes: dict[str, Sequence[Any]] | None, index: int) -> Config:
         """The config of sweep member `index` of the (zipped) `axes`; this config without axes."""
@@ -278,13 +283,90 @@ def check_field_names(names: Any, options: Sequence[str] = ()) -> None:
         )
 
 
+# Where each field's value came from, so that a run can tell an env trained on another env's
+# defaults (`Config(env="halfcheetah")` on CartPole's network and batch): CHOSEN for a value
+# given by name (to Config, replace, from_dict), an env's name for one taken from a preset of
+# that env, and no entry for Config's own defaults, which are DEFAULTS_ENV's.
+CHOSEN = None
+DEFAULTS_ENV = "cartpole"
+
+
+def _set_origins(config: Config, origins: dict[str, str | None]) -> None:
+    object.__setattr__(config, "_origins", origins)
+
+
 @functools.wraps(_dataclass_init)
 def _checked_init(self, *args: Any, **kwargs: Any) -> None:
     check_field_names(kwargs)
     _dataclass_init(self, *args, **kwargs)
+    given = [f.name for f in dataclasses.fields(Config)[: len(args)]] + list(kwargs)
+    _set_origins(self, dict.fromkeys(given, CHOSEN))
 
 
 Config.__init__ = _checked_init
+
+
+class EnvDefaultsWarning(UserWarning):
+    """A run of one env uses fields left at another env's defaults (see `foreign_defaults`)."""
+
+
+def _comparable(config: Config, name: str) -> Any:
+    """A field's value as the run sees it: cost_limit's None as the env's limit, a
+    per-constraint scalar as one value per constraint."""
+    value = config.effective_cost_limit if name == "cost_limit" else getattr(config, name)
+    if name in per_constraint_field_names():
+        return tuple(np.broadcast_to(np.asarray(value, np.float64), (config.num_costs,)))
+    return value
+
+
+def _family(env: str) -> dict[str, Any] | None:
+    """What an env's own preset sets beyond its env and limit: envs with equal ones (CartPole
+    and its two-constraint variant, the HalfCheetah tasks) share their sizes and rates."""
+    preset = presets.ENV_DEFAULTS.get(env)
+    if preset is None:
+        return None
+    return {k: v for k, v in presets.PRESETS[preset].items() if k not in ("env", "cost_limit")}
+
+
+def foreign_defaults(config: Config) -> list[tuple[str, str, Any, Any]]:
+    """The fields of `config` that came from another env's defaults and differ from the
+    config's env's own preset (`presets.ENV_DEFAULTS`), as (field, that env, value, the
+    preset's value). Fields given by name never count; nor does a field from an env of the
+    same family (an equal preset, up to the cost limit), except the cost limit itself; an env
+    without a preset has none."""
+    preset = presets.ENV_DEFAULTS.get(config.env)
+    if preset is None:
+        return []
+    own = Config.preset(preset).replace(env=config.env)
+    out = []
+    for name in field_names():
+        origin = config._origins.get(name, DEFAULTS_ENV)
+        if name == "env" or origin in (CHOSEN, config.env):
+            continue
+        kin = _family(origin) is not None and _family(origin) == _family(config.env)
+        if kin and name != "cost_limit":
+            continue
+        if _comparable(config, name) != _comparable(own, name):
+            out.append((name, origin, getattr(config, name), getattr(own, name)))
+    return out
+
+
+def foreign_defaults_note(config: Config) -> str | None:
+    """The warning a run of `config` gives for `foreign_defaults`, or None when there are none."""
+    found = foreign_defaults(config)
+    if not found:
+        return None
+    preset = presets.ENV_DEFAULTS[config.env]
+    sources = sorted({origin for _, origin, _, _ in found})
+    where = " and ".join(
+        "Config's defaults (CartPole's)" if s == DEFAULTS_ENV else f"a {s} preset" for s in sources
+    )
+    fields = ", ".join(f"{name}={value!r} (preset: {wanted!r})" for name, _, value, wanted in found)
+    return (
+        f"env: {config.env} runs with fields left at {where}, not this env's preset "
+        f"{preset!r}: {fields}; start from Config.preset({preset!r}, ...) or pass these "
+        "fields by name"
+    )
 
 
 def static_field_names() -> list[str]:

@@ -84,14 +84,28 @@ PRESETS["halfcheetah-velocity-fast"] = {
     "env": "halfcheetah_velocity",
     "cost_limit": 0.025,
 }
+# Both constraints at once (torque and velocity) at halfcheetah-fast's sizes, with the two
+# envs' own limits. Not tuned: the HalfCheetah starting point, so that the env does not
+# train on CartPole's defaults.
+PRESETS["halfcheetah-torque-velocity-fast"] = {
+    **PRESETS["halfcheetah-fast"],
+    "env": "halfcheetah_torque_velocity",
+    "cost_limit": (0.25, 0.025),
+}
 
 
-# What the command line starts from when `--env` is given without `--preset` (Config's own
-# defaults are CartPole's; an env missing here starts from them).
+# Each registered env's own starting point: the preset the command line starts from when
+# `--env` is given without `--preset`, and the one `train` and `sweep` compare a Config
+# against: a field left at another env's defaults (Config's are CartPole's) that differs
+# from this preset is named in an EnvDefaultsWarning. Every built-in env has one (tested);
+# an env added to the registry adds its preset here. An env missing here (one registered
+# at run time) starts from Config's defaults, unchecked.
 ENV_DEFAULTS: dict[str, str] = {
     "cartpole": "cartpole",
+    "cartpole_position_angle": "cartpole",
     "halfcheetah": "halfcheetah-fast",
     "halfcheetah_velocity": "halfcheetah-velocity-fast",
+    "halfcheetah_torque_velocity": "halfcheetah-torque-velocity-fast",
 }
 
 

@@ -27,8 +27,10 @@ from rcpo_jax.acting import make_env
 from rcpo_jax.compiling import compiled, enable_compilation_cache, member_sharding, state_shapes
 from rcpo_jax.config import (
     Config,
+    EnvDefaultsWarning,
     check_field_names,
     field_names,
+    foreign_defaults_note,
     stack_hyperparams,
     static_field_names,
 )
@@ -188,21 +190,6 @@ class Members:
     evaluations: list
 
 
-def cartpole_defaults_note(config: Config) -> str | None:
-    """A note when an env with a preset of its own runs with every other field at Config's
-    defaults, which are CartPole's (`Config(env="halfcheetah")`); None otherwise."""
-    preset = presets.ENV_DEFAULTS.get(config.env)
-    defaults = Config(env=config.env)
-    if preset in (None, config.env) or config != defaults:
-        return None
-    net = "x".join(map(str, defaults.hidden_sizes))
-    return (
-        f"env: {config.env} with Config's defaults, which are CartPole's ({defaults.num_envs} "
-        f"envs x {defaults.num_steps} steps, {net} {defaults.activation}); "
-        f"Config.preset({preset!r}) is this env's starting point"
-    )
-
-
 def run_members(
     config: Config,
     configs: Sequence[Config],
@@ -213,9 +200,9 @@ def run_members(
     num_updates = config.num_updates
     options.validate(num_updates)
     make_env(config)  # a missing extra (MuJoCo for HalfCheetah) fails here, before compiling
-    note = cartpole_defaults_note(config)
+    note = foreign_defaults_note(config)
     if note:
-        warnings.warn(note, stacklevel=3)
+        warnings.warn(note, EnvDefaultsWarning, stacklevel=3)
     chunk = options.chunk_updates or default_chunk_updates(num_updates)
     directory = (
         RunDir(

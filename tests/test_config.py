@@ -84,12 +84,65 @@ def test_round_trip_and_preset():
         Config.preset("mars")
 
 
-def test_an_env_with_its_own_preset_on_cartpoles_defaults_is_pointed_to_it():
-    from rcpo_jax.runner import cartpole_defaults_note
+def test_fields_left_at_another_envs_defaults_are_named():
+    from rcpo_jax.config import foreign_defaults, foreign_defaults_note
 
-    note = cartpole_defaults_note(Config(env="halfcheetah"))
-    assert "Config.preset('halfcheetah-fast')" in note and "CartPole's" in note
-    assert cartpole_defaults_note(Config(env="halfcheetah", num_envs=64)) is None
-    assert cartpole_defaults_note(Config.preset("halfcheetah-seed")) is None
-    assert cartpole_defaults_note(Config()) is None
-    assert cartpole_defaults_note(Config(env="cartpole_position_angle")) is None
+    # The user's case: HalfCheetah with only its length given trains on CartPole's sizes.
+    note = foreign_defaults_note(Config(env="halfcheetah", total_timesteps=10**6))
+    assert note.startswith("env: halfcheetah runs with fields left at Config's defaults")
+    for text in ("num_envs=8 (preset: 256)", "hidden_sizes=(64, 64) (preset: (256, 256))",
+                 "Config.preset('halfcheetah-fast', ...)"):  # fmt: skip
+        assert text in note, text
+    assert "total_timesteps" not in note  # given by name: the user's choice
+    # A field given by name never counts, even at CartPole's value.
+    named = [f for f, *_ in foreign_defaults(Config(env="halfcheetah", num_envs=8))]
+    assert "num_envs" not in named and "num_steps" in named
+    # Another env's preset: HalfCheetah's scalar torque limit would bind the velocity too.
+    found = foreign_defaults(Config.preset("halfcheetah-fast", env="halfcheetah_torque_velocity"))
+    assert found == [("cost_limit", "halfcheetah", 0.25, (0.25, 0.025))]
+    found = foreign_defaults(Config.preset("cartpole-seed", env="cartpole_position_angle"))
+    assert found == [("cost_limit", "cartpole", -2.0, None)]
+    # A sibling env's preset: only the limit is that env's; sizes and rates are the family's.
+    found = foreign_defaults(Config.preset("halfcheetah-seed", env="halfcheetah_velocity"))
+    assert found == [("cost_limit", "halfcheetah", 0.25, 0.025)]
+    # Nothing to say about an env on its own preset, a saved config, or CartPole.
+    for quiet in (
+        Config(),
+        Config(env="cartpole_position_angle"),
+        Config.preset("cartpole-seed"),
+        Config.preset("halfcheetah-seed"),
+        Config.preset("halfcheetah-velocity-seed", seed=3),
+        Config.preset("halfcheetah-torque-velocity-fast"),
+        Config.from_dict(Config(env="halfcheetah").to_dict()),
+        Config.preset("halfcheetah-fast").replace(num_envs=8).member({"seed": [1, 2]}, 1),
+    ):
+        assert foreign_defaults_note(quiet) is None, quiet
+
+
+def test_train_warns_about_another_envs_defaults_before_compiling(monkeypatch):
+    from rcpo_jax import runner
+    from rcpo_jax.config import EnvDefaultsWarning
+
+    class Compiled(Exception):
+        pass
+
+    def refuse(*args, **kwargs):
+        raise Compiled
+
+    monkeypatch.setattr(runner, "compiled", refuse)
+    config = Config.preset("cartpole-seed", env="cartpole_position_angle")
+    with pytest.warns(EnvDefaultsWarning, match="cost_limit=-2.0 \\(preset: None\\)"):
+        with pytest.raises(Compiled):
+            rcpo_jax.train(config)
+
+
+def test_every_registered_env_names_its_own_preset():
+    from rcpo_jax import envs, presets
+
+    for name in envs.names():
+        preset = presets.ENV_DEFAULTS.get(name)
+        assert preset in presets.PRESETS, f"{name}: no preset in presets.ENV_DEFAULTS"
+        config = Config.preset(preset)
+        assert config.env == name or (config.env == "cartpole" and not presets.PRESETS[preset])
+        if envs.env_class(name).simulator == "mjx":  # not CartPole's defaults
+            assert config.env == name and config.hidden_sizes != Config().hidden_sizes
