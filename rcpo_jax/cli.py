@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from rcpo_jax import envs, jsonio, presets, rundir
+from rcpo_jax import envs, jsonio, paths, presets, rundir
 from rcpo_jax.acting import make_env
 from rcpo_jax.config import (
     Config,
@@ -231,21 +231,15 @@ def _write_json(result, path: str) -> None:
         "run_seconds": result.run_seconds,
         "metrics": {k: np.asarray(v).tolist() for k, v in result.metrics.items()},
     }
-    with open(path, "x") as f:  # never overwrite what a user saved
+    with open(paths.prepare_new_path("--json", path), "x") as f:  # never overwrites
         jsonio.dump(data, f)
 
 
 def check_new_path(flag: str, path: str | None) -> None:
-    """A path the command will create: it must not exist and its folder must be writable."""
-    if not path:
-        return
-    if os.path.exists(path):
-        raise FileExistsError(f"{flag}: {path} exists; give a new path (nothing is overwritten)")
-    parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):
-        raise FileNotFoundError(f"{flag}: the folder {parent} does not exist; create it first")
-    if not os.access(parent, os.W_OK):
-        raise PermissionError(f"{flag}: the folder {parent} is not writable")
+    """A path the command will write, checked before any work: it must not exist; missing
+    parent folders are created (the library's one rule: `rcpo_jax.paths`)."""
+    if path:
+        paths.check_new_path(flag, path)
 
 
 def _axis_spec(name: str, values: list) -> str:

@@ -12,7 +12,6 @@ and where the learned multiplier lands on it.
 from __future__ import annotations
 
 import dataclasses
-import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -20,6 +19,7 @@ import numpy as np
 
 from rcpo_jax import jsonio
 from rcpo_jax.config import Config
+from rcpo_jax.paths import check_new_path, prepare_new_path
 from rcpo_jax.result import Result
 
 
@@ -146,8 +146,7 @@ def plot_profile(data: dict[str, Any], path: str, *, overwrite: bool = False) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    if os.path.exists(path) and not overwrite:
-        raise FileExistsError(f"path: {path} exists; pass overwrite=True or choose a new path")
+    check_new_path("path", path, overwrite=overwrite)
     members, means, limit = data["members"], data["means"], data["cost_limit"]
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     fixed = [m for m in means if m["kind"] == "fixed"]
@@ -172,14 +171,14 @@ def plot_profile(data: dict[str, Any], path: str, *, overwrite: bool = False) ->
     ax.legend(fontsize=7, loc="best")
     ax.set_title(f"lambda profile: {data['config']['env']}")
     fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    prepare_new_path("path", path, overwrite=overwrite)
     fig.savefig(path, dpi=140)
     plt.close(fig)
     return path
 
 
 def write_json(prof: LambdaProfile, path: str) -> str:
-    """Save the profile's numbers (never over an existing file)."""
-    with open(path, "x") as f:
+    """Save the profile's numbers (never over an existing file; see rcpo_jax.paths)."""
+    with open(prepare_new_path("path", path), "x") as f:
         jsonio.dump(prof.to_json(), f, indent=1)
     return path

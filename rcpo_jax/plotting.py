@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
+from rcpo_jax.paths import check_new_path, prepare_new_path
 
 
 def _g(value: Any) -> str:
@@ -68,8 +69,7 @@ def plot_panels(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    if os.path.exists(path) and not overwrite:
-        raise FileExistsError(f"path: {path} exists; pass overwrite=True or choose a new path")
+    check_new_path("path", path, overwrite=overwrite)
     rows = [list(panels)] if isinstance(panels[0][0], str) else [list(r) for r in panels]
     limits = limits or {}
     timesteps = np.atleast_2d(timesteps)
@@ -132,7 +132,7 @@ def plot_panels(
         fig.suptitle(title)
     bottom = (0.12 if len(names) > 5 else 0.08) / len(rows)
     fig.tight_layout(rect=(0, bottom, 1, 1))
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    prepare_new_path("path", path, overwrite=overwrite)
     fig.savefig(path, dpi=140, bbox_inches="tight")
     plt.close(fig)
     return path
@@ -140,6 +140,9 @@ def plot_panels(
 
 def plot(result: Any, path: str, *, overwrite: bool = False) -> str:
     """Return, cost (cost limit dashed) and lambda of a train or sweep Result, as a PNG.
+
+    `path` must not exist unless `overwrite=True`; missing parent folders are created (the
+    rule of every path the library writes: `rcpo_jax.paths`).
 
     Before any episode has ended, the rollouts' per-step reward and cost stand in for the
     episodes' return and cost (the panel titles say which).

@@ -15,6 +15,7 @@ from flax import serialization
 from rcpo_jax import acting, jsonio
 from rcpo_jax.config import Config
 from rcpo_jax.normalize import RunningStats
+from rcpo_jax.paths import prepare_new_path
 
 FORMAT = "rcpo_jax-policy-1"
 
@@ -41,11 +42,13 @@ class Policy:
 
 
 def save(result: Any, path: str, *, overwrite: bool = False) -> str:
-    """Write the config, sweep axes and parameters of a Result to the directory `path`."""
-    path = os.path.abspath(path)
+    """Write the config, sweep axes and parameters of a Result to the directory `path`.
+
+    `path` must not exist unless `overwrite=True` (then it is replaced); missing parent
+    folders are created (the rule of every path the library writes: `rcpo_jax.paths`).
+    """
+    path = prepare_new_path("path", path, overwrite=overwrite)
     if os.path.exists(path):
-        if not overwrite:
-            raise FileExistsError(f"path: {path} exists; pass overwrite=True or choose a new path")
         shutil.rmtree(path)
     os.makedirs(path)
     meta = {"format": FORMAT, "config": result.config.to_dict(), "axes": result.axes}

@@ -8,13 +8,13 @@ machine or `MUJOCO_GL=osmesa`, Debian's libosmesa6, on a CPU one).
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import jax
 import numpy as np
 
 from rcpo_jax import acting
+from rcpo_jax.paths import check_new_path, prepare_new_path
 
 
 def rollout_states(policy: Any, env: Any, steps: int, seed: int = 0) -> tuple[Any, dict]:
@@ -57,17 +57,17 @@ def render(
     """Write a GIF of one episode (up to `steps` steps, every `every`-th frame) of a Policy.
 
     `policy` is what `rcpo_jax.load` returns (or `Policy(config, params)`); the GIF plays at
-    the env's real-time rate. Returns the episode's totals and the path.
+    the env's real-time rate. Returns the episode's totals and the path. `path` must not
+    exist unless `overwrite=True`; missing parent folders are created (`rcpo_jax.paths`).
     """
-    if os.path.exists(path) and not overwrite:
-        raise FileExistsError(f"path: {path} exists; pass overwrite=True or choose a new path")
+    check_new_path("path", path, overwrite=overwrite)
     for name, value in (("steps", steps), ("every", every), ("width", width), ("height", height)):
         if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
             raise ValueError(f"{name}: must be a positive integer (got {value!r})")
     env = policy.env
     states, totals = rollout_states(policy, env, steps, seed)
     frames = env.render_frames(jax.tree.map(lambda x: x[::every], states), width, height)
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    prepare_new_path("path", path, overwrite=overwrite)
     frames = [f.quantize(colors=64) for f in frames]  # small files for READMEs
     frames[0].save(
         path,

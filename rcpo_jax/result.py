@@ -60,13 +60,18 @@ class Result:
         return len(next(iter(self.axes.values()))) if self.axes else 1
 
     def save(self, path: str, *, overwrite: bool = False) -> str:
-        """Save config and parameters to the directory `path`; `rcpo_jax.load` reads it back."""
+        """Save config and parameters to the directory `path`; `rcpo_jax.load` reads it back.
+
+        `path` must not exist unless `overwrite=True`; missing parent folders are created
+        (the rule of every path the library writes: `rcpo_jax.paths`).
+        """
         from rcpo_jax.policy_io import save
 
         return save(self, path, overwrite=overwrite)
 
     def plot(self, path: str, *, overwrite: bool = False) -> str:
-        """Return, cost and lambda against timesteps as a PNG (see rcpo_jax.plot)."""
+        """Return, cost and lambda against timesteps as a PNG (see rcpo_jax.plot); `path` must
+        not exist unless `overwrite=True`, missing parent folders are created."""
         from rcpo_jax.plotting import plot
 
         return plot(self, path, overwrite=overwrite)

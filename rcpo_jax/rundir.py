@@ -33,6 +33,7 @@ import numpy as np
 
 from rcpo_jax import jsonio
 from rcpo_jax.config import Config
+from rcpo_jax.paths import check_new_path
 from rcpo_jax.result import Result
 
 CONFIG_FILE = "config.json"
@@ -136,13 +137,7 @@ class RunDir:
         config_path = os.path.join(self.path, CONFIG_FILE)
         if os.path.exists(self.path) and not os.path.isdir(self.path):
             raise FileExistsError(f"run_dir: {self.path} exists and is not a directory")
-        ancestor = os.path.dirname(self.path)
-        while not os.path.exists(ancestor):  # missing parents are created, as with mkdir -p
-            ancestor = os.path.dirname(ancestor)
-        if not os.path.isdir(ancestor):
-            raise NotADirectoryError(f"run_dir: {ancestor} is a file, not a folder")
-        if not os.access(ancestor, os.W_OK):
-            raise PermissionError(f"run_dir: {ancestor} is not writable")
+        check_new_path("run_dir", self.path, overwrite=True)  # its parents: rcpo_jax.paths
         occupied = os.path.isdir(self.path) and bool(os.listdir(self.path))
         is_run = os.path.exists(config_path)
         if occupied and not is_run:

@@ -118,3 +118,34 @@ def test_run_files_are_strict_json_and_old_files_still_load(tmp_path, capsys):
         np.testing.assert_array_equal(again.metrics[name], values)
     assert main(["train", "--run-dir", str(run), "--resume", "--quiet"]) == 0
     assert "nothing left to train" in capsys.readouterr().out
+
+
+def test_one_rule_for_paths_in_the_api_and_the_cli(tiny_result, tmp_path, capsys):
+    """Missing parent folders are created; an existing path or a parent that is a file is
+    refused, naming the argument (API) or the flag (CLI), before any work."""
+    deep = tmp_path / "a" / "b"
+    assert tiny_result.save(str(deep / "policy")) == str(deep / "policy")
+    assert tiny_result.plot(str(deep / "fig.png")) == str(deep / "fig.png")
+    policy = rcpo_jax.load(str(deep / "policy"))
+    assert rcpo_jax.render(policy, str(deep / "c" / "ep.gif"), steps=4)["frames"] == 2
+    assert main(["eval", "--policy", str(deep / "policy"), "--episodes", "1"]) == 0
+    argv = ["train", "--total-timesteps", "1536", "--num-envs", "8", "--num-steps", "32"]
+    out = tmp_path / "x" / "y"
+    assert main([*argv, "--quiet", "--json", str(out / "m.json"), "--save", str(out / "p")]) == 0
+    assert (out / "m.json").exists() and (out / "p" / "policy.json").exists()
+    capsys.readouterr()
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    for call in (
+        lambda: tiny_result.save(str(afile / "policy")),
+        lambda: tiny_result.plot(str(afile / "fig.png")),
+        lambda: rcpo_jax.render(policy, str(afile / "ep.gif")),
+    ):
+        with pytest.raises(NotADirectoryError, match=f"path: {afile} is a file, not a folder"):
+            call()
+    with pytest.raises(FileExistsError, match="path: .* exists; pass overwrite=True"):
+        tiny_result.save(str(deep / "policy"))
+    for flag in ("--json", "--save"):
+        with pytest.raises(SystemExit):
+            main([*argv, flag, str(afile / "new")])
+        assert f"error: {flag}: {afile} is a file, not a folder" in capsys.readouterr().err

@@ -262,7 +262,7 @@ def bad_inputs(r):
             "sweep axes: must all have the same length",
         ),
         ([*t, "--json", str(r / "taken.json")], 2, "--json: "),
-        ([*t, "--json", str(r / "nodir" / "out.json")], 2, "--json: the folder"),
+        ([*t, "--json", str(r / "afile" / "out.json")], 2, "--json: "),
         ([*t, "--save", run], 2, "--save: "),
         ([*t, "--chunk-updates", "0"], 2, "chunk_updates: must be an integer"),
         ([*t, "--checkpoint-every", "-1", "--run-dir", str(r / "new")], 2, "checkpoint_every"),
