@@ -327,19 +327,64 @@ class UsageError(ValueError):
     """Bad input on the command line."""
 
 
-def _unrecognized(parser: argparse.ArgumentParser, command: str, unknown: list[str]) -> str:
-    """What `unknown` arguments of `command` are, with the nearest known flags."""
+# What users type for flags of other names: `--lr` and `--learning-rate` mean the learning
+# rates. An alias names flags (without their dashes) or the word the flags share.
+_RATES = ["actor-lr", "critic-lr", "lagrange-lr", "cost-critic-lr"]
+FLAG_ALIASES: dict[str, list[str] | str] = {
+    "lr": _RATES,
+    "learning-rate": _RATES,
+    "rate": _RATES,
+    "lambda": "lagrange",
+    "multiplier": "lagrange",
+    "alpha": ["cost-limit"],
+    "limit": ["cost-limit"],
+    "threshold": ["cost-limit"],
+    "envs": ["num-envs"],
+    "steps": ["num-steps", "total-timesteps"],
+    "timesteps": ["total-timesteps"],
+    "epochs": ["update-epochs"],
+    "minibatches": ["num-minibatches"],
+    "entropy": ["ent-coef"],
+    "out": ["json", "save"],
+}
+
+
+def nearest_flags(flag: str, known: list[str]) -> list[str]:
+    """The known flags an unknown `flag` most likely meant: a near spelling of one, the flags
+    an alias (FLAG_ALIASES, spelled nearly right) names, the flags holding its words, or
+    the nearest spellings."""
     import difflib
 
+    names = [k.removeprefix("--") for k in known]
+    text = flag.split("=")[0].lstrip("-").lower().replace("_", "-")
+    words = text.split("-")
+    if len(words) > 1:  # `--lambda-lr`: a word alias inside a longer flag
+        swap = {k: v for k, v in FLAG_ALIASES.items() if isinstance(v, str)}
+        text = "-".join(swap.get(w, w) for w in words)
+    close = difflib.get_close_matches(text, names, n=1, cutoff=0.85)
+    alias = difflib.get_close_matches(text, FLAG_ALIASES, n=1, cutoff=0.8)
+    if close and text not in FLAG_ALIASES:
+        found = close
+    elif alias:
+        target = FLAG_ALIASES[alias[0]]
+        found = (
+            [n for n in target if n in names]
+            if isinstance(target, list)
+            else [n for n in names if target in n.split("-")]
+        )
+    else:
+        words = set(text.split("-"))
+        found = [n for n in names if words <= set(n.split("-"))]
+        found = found or difflib.get_close_matches(text, names, n=3, cutoff=0.6)
+    return ["--" + n for n in found]
+
+
+def _unrecognized(parser: argparse.ArgumentParser, command: str, unknown: list[str]) -> str:
+    """What `unknown` arguments of `command` are, with the nearest known flags."""
     sub = parser.commands[command]
     known = [o for a in sub._actions for o in a.option_strings if o.startswith("--")]
     text = f"unrecognized arguments: {' '.join(unknown)}"
-    near = [
-        m
-        for flag in unknown
-        if flag.startswith("--")
-        for m in difflib.get_close_matches(flag.split("=")[0], known, n=1)
-    ]
+    near = [m for flag in unknown if flag.startswith("--") for m in nearest_flags(flag, known)]
     if near:
         text += f"; did you mean {' / '.join(dict.fromkeys(near))}?"
     return f"{text} (see {sub.prog} --help)"

@@ -149,3 +149,23 @@ def test_one_rule_for_paths_in_the_api_and_the_cli(tiny_result, tmp_path, capsys
         with pytest.raises(SystemExit):
             main([*argv, flag, str(afile / "new")])
         assert f"error: {flag}: {afile} is a file, not a folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "typed, meant",
+    [
+        ("--lr", "--actor-lr / --critic-lr / --lagrange-lr / --cost-critic-lr"),
+        ("--lerning-rate", "--actor-lr / --critic-lr / --lagrange-lr / --cost-critic-lr"),
+        ("--learning-rate=0.1", "--actor-lr / --critic-lr / --lagrange-lr / --cost-critic-lr"),
+        ("--lagrange-rl", "--lagrange-lr"),
+        ("--lambda-lr", "--lagrange-lr"),
+        ("--alpha", "--cost-limit"),
+        ("--gama", "--gamma"),
+        ("--entcoef", "--ent-coef"),
+    ],
+)
+def test_an_unknown_flag_suggests_the_flags_meant(typed, meant, capsys):
+    with pytest.raises(SystemExit):
+        main(["train", typed, "0.1"])
+    err = capsys.readouterr().err
+    assert f"did you mean {meant}?" in err and "--bar" not in err
