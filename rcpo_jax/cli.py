@@ -575,9 +575,9 @@ def _dispatch(args) -> int:
         check_new_path("--out", args.out)
         print(f"wrote {load_run(args.run_dir).plot(args.out)}")
         return 0
-    from rcpo_jax.rendering import render
+    from rcpo_jax.rendering import check_gif_path, render
 
-    check_new_path("--out", args.out)
+    check_gif_path("--out", args.out)
     policy = _policy_from(args)
     totals = render(policy, args.out, steps=args.steps, every=args.every, seed=args.seed)
     print(jsonio.dumps(totals))

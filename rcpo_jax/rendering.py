@@ -8,6 +8,7 @@ machine or `MUJOCO_GL=osmesa`, Debian's libosmesa6, on a CPU one).
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import jax
@@ -43,6 +44,16 @@ def rollout_states(policy: Any, env: Any, steps: int, seed: int = 0) -> tuple[An
     return jax.tree.map(lambda x: x[:end], states), totals
 
 
+def check_gif_path(name: str, path: str, *, overwrite: bool = False) -> None:
+    """ValueError unless `path` ends in .gif (render writes GIF only), then `check_new_path`."""
+    if not str(path).lower().endswith(".gif"):
+        suffix = os.path.splitext(str(path))[1] or "no suffix"
+        raise ValueError(
+            f"{name}: render writes a GIF, so the path must end in .gif (got {suffix})"
+        )
+    check_new_path(name, path, overwrite=overwrite)
+
+
 def render(
     policy: Any,
     path: str,
@@ -58,9 +69,10 @@ def render(
 
     `policy` is what `rcpo_jax.load` returns (or `Policy(config, params)`); the GIF plays at
     the env's real-time rate. Returns the episode's totals and the path. `path` must not
-    exist unless `overwrite=True`; missing parent folders are created (`rcpo_jax.paths`).
+    exist unless `overwrite=True`; missing parent folders are created (`rcpo_jax.paths`); it
+    must end in .gif.
     """
-    check_new_path("path", path, overwrite=overwrite)
+    check_gif_path("path", path, overwrite=overwrite)
     for name, value in (("steps", steps), ("every", every), ("width", width), ("height", height)):
         if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
             raise ValueError(f"{name}: must be a positive integer (got {value!r})")

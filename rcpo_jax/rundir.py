@@ -220,8 +220,16 @@ class RunDir:
 
     def _read(self, update: int, abstract_state: Any) -> tuple[Any, dict[str, np.ndarray]]:
         path = self._state_path(update)
-        with open(os.path.join(path, "manifest.json")) as f:
-            manifest = jsonio.load(f)
+        for name in ("manifest.json", "state.npz", "metrics.npz"):
+            if not os.path.exists(os.path.join(path, name)):
+                raise ValueError(f"its {name} is missing")
+        try:
+            with open(os.path.join(path, "manifest.json")) as f:
+                manifest = jsonio.load(f)
+            if not isinstance(manifest, dict):
+                raise ValueError
+        except ValueError:
+            raise ValueError("its manifest.json is not valid JSON (truncated or garbled)") from None
         if manifest.get("format") != FORMAT or manifest.get("update") != update:
             raise ValueError(f"manifest says {manifest.get('format')!r}, update "
                              f"{manifest.get('update')!r}")  # fmt: skip
@@ -229,10 +237,18 @@ class RunDir:
         expected = [[list(t.shape), str(np.dtype(t.dtype))] for t in targets]
         if manifest["leaves"] != expected:
             raise ValueError("its arrays do not match this run's state (shapes or dtypes)")
-        with np.load(os.path.join(path, "state.npz")) as data:
-            arrays = [data[f"arr_{i}"] for i in range(len(targets))]
-        with np.load(os.path.join(path, "metrics.npz")) as data:
-            metrics = {k: data[k] for k in data.files}
+        arrays, metrics = {}, {}
+        for name, out in (("state.npz", arrays), ("metrics.npz", metrics)):
+            try:  # allow_pickle stays off: a garbled archive is damage, not a pickle to trust
+                with np.load(os.path.join(path, name)) as data:
+                    out.update({k: data[k] for k in data.files})
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error):
+                raise ValueError(
+                    f"its {name} is not a complete NumPy archive (truncated or garbled)"
+                ) from None
+        arrays = [arrays.get(f"arr_{i}") for i in range(len(targets))]
+        if any(a is None for a in arrays):
+            raise ValueError("its state.npz lacks arrays of this run's state")
         leaves = [jax.device_put(a, t.sharding) for a, t in zip(arrays, targets, strict=True)]
         return jax.tree.unflatten(treedef, leaves), metrics
 
@@ -264,7 +280,10 @@ class RunDir:
         if failures:
             raise CheckpointError(
                 f"run_dir: no checkpoint of {self.path} can be read ({'; '.join(failures)}); "
-                "start a new run directory"
+                "the files were damaged after they were written (a full disk, an interrupted "
+                "copy). The config and log are intact: restore the checkpoints folder from a "
+                f"backup, or move {self.checkpoint_dir} aside and resume to train again from "
+                "update 0 in this directory, or start a new run directory"
             )
         return None
 

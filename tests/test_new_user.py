@@ -1,6 +1,7 @@
 """What a new user hit (issue 23, item 6): each case as the user typed it, and what it must do."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -169,3 +170,41 @@ def test_an_unknown_flag_suggests_the_flags_meant(typed, meant, capsys):
         main(["train", typed, "0.1"])
     err = capsys.readouterr().err
     assert f"did you mean {meant}?" in err and "--bar" not in err
+
+
+def test_render_says_it_writes_gif_before_any_work(tiny_result, tmp_path, capsys, monkeypatch):
+    from rcpo_jax import rendering
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("rendered before checking the path")
+
+    monkeypatch.setattr(rendering, "rollout_states", no_work)
+    policy_dir = tiny_result.save(str(tmp_path / "policy"))
+    with pytest.raises(ValueError, match=r"path: render writes a GIF, .* end in .gif \(got .mp4\)"):
+        rcpo_jax.render(rcpo_jax.load(policy_dir), str(tmp_path / "x.mp4"))
+    with pytest.raises(SystemExit):
+        main(["render", "--policy", policy_dir, "--out", str(tmp_path / "x.mp4")])
+    err = capsys.readouterr().err
+    assert "error: --out: render writes a GIF, so the path must end in .gif (got .mp4)" in err
+    assert not (tmp_path / "x.mp4").exists()
+
+
+def test_all_checkpoints_garbled_says_what_is_wrong_and_what_to_do(tmp_path):
+    from rcpo_jax.rundir import CheckpointError, CheckpointWarning
+
+    config = Config(total_timesteps=96, num_envs=4, num_steps=8)
+    run = tmp_path / "run"
+    rcpo_jax.train(config, chunk_updates=1, run_dir=str(run))
+    checkpoints = sorted((run / "checkpoints").iterdir())
+    for path in checkpoints:  # overwritten by other bytes (what once gave the pickle advice)
+        (path / "state.npz").write_bytes(np.random.default_rng(0).bytes(4000))
+    with pytest.warns(CheckpointWarning), pytest.raises(CheckpointError) as err:
+        rcpo_jax.train(config, chunk_updates=1, run_dir=str(run), resume=True)
+    text = str(err.value)
+    assert "allow_pickle" not in text and "pickle" not in text
+    assert "its state.npz is not a complete NumPy archive (truncated or garbled)" in text
+    assert f"move {run / 'checkpoints'} aside and resume to train again from update 0" in text
+    # What it advises works: the checkpoints moved aside, the run trains again in place.
+    os.replace(run / "checkpoints", tmp_path / "damaged")
+    again = rcpo_jax.train(config, chunk_updates=1, run_dir=str(run), resume=True)
+    assert again.trained_updates == config.num_updates
