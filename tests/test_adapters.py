@@ -10,13 +10,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from extras import extra
 
 import rcpo_jax
 from rcpo_jax import Config, acting, envs, ppo
 
-gymnax = pytest.importorskip("gymnax")
-brax_envs = pytest.importorskip("brax.envs")
-playground = pytest.importorskip("mujoco_playground")
+gymnax = extra("gymnax")
+brax_envs = extra("brax.envs")
+playground = extra("mujoco_playground")
 
 
 def torque(state, action, next_state):

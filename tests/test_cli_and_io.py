@@ -9,6 +9,7 @@ import sys
 import jax
 import numpy as np
 import pytest
+from extras import extra
 
 import rcpo_jax
 from rcpo_jax import Config
@@ -123,8 +124,8 @@ def test_plot_groups_seeds_and_refuses_to_overwrite(tmp_path):
 
 @pytest.mark.timeout(600)
 def test_notebook_executes(tmp_path):
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
+    nbformat = extra("nbformat")
+    nbclient = extra("nbclient")
     nb = nbformat.read(os.path.join(ROOT, "examples", "quickstart.ipynb"), as_version=4)
     client = nbclient.NotebookClient(
         nb, timeout=540, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}

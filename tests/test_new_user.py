@@ -208,3 +208,15 @@ def test_all_checkpoints_garbled_says_what_is_wrong_and_what_to_do(tmp_path):
     os.replace(run / "checkpoints", tmp_path / "damaged")
     again = rcpo_jax.train(config, chunk_updates=1, run_dir=str(run), resume=True)
     assert again.trained_updates == config.num_updates
+
+
+def test_a_missing_extra_fails_under_ci_and_skips_elsewhere(monkeypatch):
+    from extras import extra
+
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(ModuleNotFoundError):
+        extra("rcpo_jax_no_such_extra")
+    assert extra("json") is json
+    monkeypatch.delenv("CI")
+    with pytest.raises(pytest.skip.Exception, match="not installed"):
+        extra("rcpo_jax_no_such_extra")
