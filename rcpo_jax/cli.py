@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 import warnings
@@ -17,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from rcpo_jax import envs, presets, rundir
+from rcpo_jax import envs, jsonio, paths, presets, rundir
 from rcpo_jax.acting import make_env
 from rcpo_jax.config import (
     Config,
@@ -26,7 +25,6 @@ from rcpo_jax.config import (
     per_constraint_field_names,
     static_field_names,
 )
-from rcpo_jax.reference import SIMULATORS
 
 
 def per_constraint_value(text: str) -> float | tuple[float, ...]:
@@ -91,7 +89,7 @@ def config_from_args(args: argparse.Namespace, saved: dict[str, Any] | None = No
     else:
         if preset is None and args.env in presets.ENV_DEFAULTS:
             preset = presets.ENV_DEFAULTS[args.env]
-            if preset != args.env:
+            if presets.PRESETS[preset]:  # not Config's own defaults
                 note = f"--env {args.env}: starting from preset {preset}"
                 if not Config.preset(preset).lagrange_lr and args.lagrange_lr is None:
                     note += " (lagrange_lr 0: lambda stays fixed; pass --lagrange-lr for RCPO)"
@@ -233,21 +231,15 @@ def _write_json(result, path: str) -> None:
         "run_seconds": result.run_seconds,
         "metrics": {k: np.asarray(v).tolist() for k, v in result.metrics.items()},
     }
-    with open(path, "x") as f:  # never overwrite what a user saved
-        json.dump(data, f)
+    with open(paths.prepare_new_path("--json", path), "x") as f:  # never overwrites
+        jsonio.dump(data, f)
 
 
 def check_new_path(flag: str, path: str | None) -> None:
-    """A path the command will create: it must not exist and its folder must be writable."""
-    if not path:
-        return
-    if os.path.exists(path):
-        raise FileExistsError(f"{flag}: {path} exists; give a new path (nothing is overwritten)")
-    parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):
-        raise FileNotFoundError(f"{flag}: the folder {parent} does not exist; create it first")
-    if not os.access(parent, os.W_OK):
-        raise PermissionError(f"{flag}: the folder {parent} is not writable")
+    """A path the command will write, checked before any work: it must not exist; missing
+    parent folders are created (the library's one rule: `rcpo_jax.paths`)."""
+    if path:
+        paths.check_new_path(flag, path)
 
 
 def _axis_spec(name: str, values: list) -> str:
@@ -335,19 +327,64 @@ class UsageError(ValueError):
     """Bad input on the command line."""
 
 
-def _unrecognized(parser: argparse.ArgumentParser, command: str, unknown: list[str]) -> str:
-    """What `unknown` arguments of `command` are, with close known flags where there are any."""
+# What users type for flags of other names: `--lr` and `--learning-rate` mean the learning
+# rates. An alias names flags (without their dashes) or the word the flags share.
+_RATES = ["actor-lr", "critic-lr", "lagrange-lr", "cost-critic-lr"]
+FLAG_ALIASES: dict[str, list[str] | str] = {
+    "lr": _RATES,
+    "learning-rate": _RATES,
+    "rate": _RATES,
+    "lambda": "lagrange",
+    "multiplier": "lagrange",
+    "alpha": ["cost-limit"],
+    "limit": ["cost-limit"],
+    "threshold": ["cost-limit"],
+    "envs": ["num-envs"],
+    "steps": ["num-steps", "total-timesteps"],
+    "timesteps": ["total-timesteps"],
+    "epochs": ["update-epochs"],
+    "minibatches": ["num-minibatches"],
+    "entropy": ["ent-coef"],
+    "out": ["json", "save"],
+}
+
+
+def nearest_flags(flag: str, known: list[str]) -> list[str]:
+    """The known flags an unknown `flag` most likely meant: a near spelling of one, the flags
+    an alias (FLAG_ALIASES, spelled nearly right) names, the flags holding its words, or
+    the nearest spellings."""
     import difflib
 
+    names = [k.removeprefix("--") for k in known]
+    text = flag.split("=")[0].lstrip("-").lower().replace("_", "-")
+    words = text.split("-")
+    if len(words) > 1:  # `--lambda-lr`: a word alias inside a longer flag
+        swap = {k: v for k, v in FLAG_ALIASES.items() if isinstance(v, str)}
+        text = "-".join(swap.get(w, w) for w in words)
+    close = difflib.get_close_matches(text, names, n=1, cutoff=0.85)
+    alias = difflib.get_close_matches(text, FLAG_ALIASES, n=1, cutoff=0.8)
+    if close and text not in FLAG_ALIASES:
+        found = close
+    elif alias:
+        target = FLAG_ALIASES[alias[0]]
+        found = (
+            [n for n in target if n in names]
+            if isinstance(target, list)
+            else [n for n in names if target in n.split("-")]
+        )
+    else:
+        words = set(text.split("-"))
+        found = [n for n in names if words <= set(n.split("-"))]
+        found = found or difflib.get_close_matches(text, names, n=3, cutoff=0.6)
+    return ["--" + n for n in found]
+
+
+def _unrecognized(parser: argparse.ArgumentParser, command: str, unknown: list[str]) -> str:
+    """What `unknown` arguments of `command` are, with the nearest known flags."""
     sub = parser.commands[command]
     known = [o for a in sub._actions for o in a.option_strings if o.startswith("--")]
     text = f"unrecognized arguments: {' '.join(unknown)}"
-    near = [
-        m
-        for flag in unknown
-        if flag.startswith("--")
-        for m in difflib.get_close_matches(flag.split("=")[0], known, n=1)
-    ]
+    near = [m for flag in unknown if flag.startswith("--") for m in nearest_flags(flag, known)]
     if near:
         text += f"; did you mean {' / '.join(dict.fromkeys(near))}?"
     return f"{text} (see {sub.prog} --help)"
@@ -392,10 +429,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the episodes' starts (%(default)s)")
     p.add_argument(
         "--simulator",
-        choices=SIMULATORS,
-        default="mjx",
-        help="mjx: the env as trained (MJX for halfcheetah envs, JAX for the others); mujoco: "
-        "MuJoCo C via Gymnasium (halfcheetah envs)",
+        default=None,
+        help="mujoco: run the episodes on MuJoCo C via Gymnasium (halfcheetah envs); default: "
+        "the env as trained, on its own simulator (mjx for halfcheetah envs, jax for cartpole "
+        'envs); the JSON\'s "simulator" says which ran',
     )
     p = sub.add_parser("plot", help="plot return, cost and lambda of a run directory")
     p.add_argument("--run-dir", required=True, help="a run directory (train/sweep --run-dir)")
@@ -528,16 +565,9 @@ def _dispatch(args) -> int:
         if args.episodes <= 0:
             raise ValueError(f"--episodes: must be a positive integer (got {args.episodes})")
         policy = _policy_from(args)
-        stats = evaluate(
-            policy.params,
-            policy.config,
-            args.episodes,
-            not args.stochastic,
-            args.seed,
-            simulator=args.simulator,
-        )
-        where = {"env": policy.config.env, "member": policy.member, "simulator": args.simulator}
-        print(json.dumps({**where, **stats}, indent=1))
+        deterministic = not args.stochastic
+        stats = evaluate(policy, None, args.episodes, deterministic, args.seed, args.simulator)
+        print(jsonio.dumps({"env": policy.config.env, "member": policy.member, **stats}, indent=1))
         return 0
     if args.command == "plot":
         from rcpo_jax.rundir import load_run
@@ -545,11 +575,12 @@ def _dispatch(args) -> int:
         check_new_path("--out", args.out)
         print(f"wrote {load_run(args.run_dir).plot(args.out)}")
         return 0
-    from rcpo_jax.rendering import render
+    from rcpo_jax.rendering import check_gif_path, render
 
-    check_new_path("--out", args.out)
+    check_gif_path("--out", args.out)
     policy = _policy_from(args)
-    print(json.dumps(render(policy, args.out, steps=args.steps, every=args.every, seed=args.seed)))
+    totals = render(policy, args.out, steps=args.steps, every=args.every, seed=args.seed)
+    print(jsonio.dumps(totals))
     return 0
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import shutil
 from typing import Any
@@ -13,9 +12,10 @@ import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
-from rcpo_jax import acting
+from rcpo_jax import acting, jsonio
 from rcpo_jax.config import Config
 from rcpo_jax.normalize import RunningStats
+from rcpo_jax.paths import prepare_new_path
 
 FORMAT = "rcpo_jax-policy-1"
 
@@ -42,16 +42,18 @@ class Policy:
 
 
 def save(result: Any, path: str, *, overwrite: bool = False) -> str:
-    """Write the config, sweep axes and parameters of a Result to the directory `path`."""
-    path = os.path.abspath(path)
+    """Write the config, sweep axes and parameters of a Result to the directory `path`.
+
+    `path` must not exist unless `overwrite=True` (then it is replaced); missing parent
+    folders are created (the rule of every path the library writes: `rcpo_jax.paths`).
+    """
+    path = prepare_new_path("path", path, overwrite=overwrite)
     if os.path.exists(path):
-        if not overwrite:
-            raise FileExistsError(f"path: {path} exists; pass overwrite=True or choose a new path")
         shutil.rmtree(path)
     os.makedirs(path)
     meta = {"format": FORMAT, "config": result.config.to_dict(), "axes": result.axes}
     with open(os.path.join(path, "policy.json"), "w") as f:
-        json.dump(meta, f, indent=1)
+        jsonio.dump(meta, f, indent=1)
     state = serialization.to_state_dict(jax.tree.map(np.asarray, result.params))
     with open(os.path.join(path, "params.msgpack"), "wb") as f:
         f.write(serialization.msgpack_serialize(state))
@@ -64,7 +66,7 @@ def load(path: str, member: int | None = None) -> Policy:
     if not os.path.exists(meta_path):
         raise FileNotFoundError(f"path: {path} holds no saved policy (no policy.json)")
     with open(meta_path) as f:
-        meta = json.load(f)
+        meta = jsonio.load(f)
     if meta.get("format") != FORMAT:
         raise ValueError(f"path: {path} is format {meta.get('format')!r}, expected {FORMAT!r}")
     with open(os.path.join(path, "params.msgpack"), "rb") as f:

@@ -16,6 +16,7 @@ import jax
 import numpy as np
 
 from rcpo_jax import acting
+from rcpo_jax.paths import check_new_path, prepare_new_path
 
 
 def rollout_states(policy: Any, env: Any, steps: int, seed: int = 0) -> tuple[Any, dict]:
@@ -44,6 +45,16 @@ def rollout_states(policy: Any, env: Any, steps: int, seed: int = 0) -> tuple[An
     return jax.tree.map(lambda x: x[:end], states), totals
 
 
+def check_gif_path(name: str, path: str, *, overwrite: bool = False) -> None:
+    """ValueError unless `path` ends in .gif (render writes GIF only), then `check_new_path`."""
+    if not str(path).lower().endswith(".gif"):
+        suffix = os.path.splitext(str(path))[1] or "no suffix"
+        raise ValueError(
+            f"{name}: render writes a GIF, so the path must end in .gif (got {suffix})"
+        )
+    check_new_path(name, path, overwrite=overwrite)
+
+
 def render(
     policy: Any,
     path: str,
@@ -58,17 +69,18 @@ def render(
     """Write a GIF of one episode (up to `steps` steps, every `every`-th frame) of a Policy.
 
     `policy` is what `rcpo_jax.load` returns (or `Policy(config, params)`); the GIF plays at
-    the env's real-time rate. Returns the episode's totals and the path.
+    the env's real-time rate. Returns the episode's totals and the path. `path` must not
+    exist unless `overwrite=True`; missing parent folders are created (`rcpo_jax.paths`); it
+    must end in .gif.
     """
-    if os.path.exists(path) and not overwrite:
-        raise FileExistsError(f"path: {path} exists; pass overwrite=True or choose a new path")
+    check_gif_path("path", path, overwrite=overwrite)
     for name, value in (("steps", steps), ("every", every), ("width", width), ("height", height)):
         if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
             raise ValueError(f"{name}: must be a positive integer (got {value!r})")
     env = policy.env
     states, totals = rollout_states(policy, env, steps, seed)
     frames = env.render_frames(jax.tree.map(lambda x: x[::every], states), width, height)
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    prepare_new_path("path", path, overwrite=overwrite)
     frames = [f.quantize(colors=64) for f in frames]  # small files for READMEs
     frames[0].save(
         path,

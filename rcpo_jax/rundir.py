@@ -31,7 +31,9 @@ from typing import Any
 import jax
 import numpy as np
 
+from rcpo_jax import jsonio
 from rcpo_jax.config import Config
+from rcpo_jax.paths import check_new_path
 from rcpo_jax.result import Result
 
 CONFIG_FILE = "config.json"
@@ -89,7 +91,7 @@ def _extension(saved: dict[str, Any], current: dict[str, Any]) -> str | None:
 def _write_json(path: str, data: Any) -> None:
     """Write JSON atomically (a temporary file renamed into place)."""
     with open(path + ".tmp", "w") as f:
-        json.dump(data, f, indent=1)
+        jsonio.dump(data, f, indent=1)
     os.replace(path + ".tmp", path)
 
 
@@ -107,7 +109,7 @@ def read_saved(path: str) -> dict[str, Any]:
     config_path = os.path.join(path, CONFIG_FILE)
     try:
         with open(config_path) as f:
-            saved = json.load(f)
+            saved = jsonio.load(f)
         saved["config"]
     except (json.JSONDecodeError, KeyError, TypeError) as err:
         raise CheckpointError(
@@ -135,13 +137,7 @@ class RunDir:
         config_path = os.path.join(self.path, CONFIG_FILE)
         if os.path.exists(self.path) and not os.path.isdir(self.path):
             raise FileExistsError(f"run_dir: {self.path} exists and is not a directory")
-        ancestor = os.path.dirname(self.path)
-        while not os.path.exists(ancestor):  # missing parents are created, as with mkdir -p
-            ancestor = os.path.dirname(ancestor)
-        if not os.path.isdir(ancestor):
-            raise NotADirectoryError(f"run_dir: {ancestor} is a file, not a folder")
-        if not os.access(ancestor, os.W_OK):
-            raise PermissionError(f"run_dir: {ancestor} is not writable")
+        check_new_path("run_dir", self.path, overwrite=True)  # its parents: rcpo_jax.paths
         occupied = os.path.isdir(self.path) and bool(os.listdir(self.path))
         is_run = os.path.exists(config_path)
         if occupied and not is_run:
@@ -159,7 +155,7 @@ class RunDir:
         else:
             os.makedirs(self.path, exist_ok=True)
             with open(config_path, "x") as f:
-                json.dump(self.description, f, indent=1)
+                jsonio.dump(self.description, f, indent=1)
         self.checkpoint_dir = os.path.join(self.path, "checkpoints")
         self.writer = None
         if tensorboard:
@@ -224,8 +220,16 @@ class RunDir:
 
     def _read(self, update: int, abstract_state: Any) -> tuple[Any, dict[str, np.ndarray]]:
         path = self._state_path(update)
-        with open(os.path.join(path, "manifest.json")) as f:
-            manifest = json.load(f)
+        for name in ("manifest.json", "state.npz", "metrics.npz"):
+            if not os.path.exists(os.path.join(path, name)):
+                raise ValueError(f"its {name} is missing")
+        try:
+            with open(os.path.join(path, "manifest.json")) as f:
+                manifest = jsonio.load(f)
+            if not isinstance(manifest, dict):
+                raise ValueError
+        except ValueError:
+            raise ValueError("its manifest.json is not valid JSON (truncated or garbled)") from None
         if manifest.get("format") != FORMAT or manifest.get("update") != update:
             raise ValueError(f"manifest says {manifest.get('format')!r}, update "
                              f"{manifest.get('update')!r}")  # fmt: skip
@@ -233,10 +237,18 @@ class RunDir:
         expected = [[list(t.shape), str(np.dtype(t.dtype))] for t in targets]
         if manifest["leaves"] != expected:
             raise ValueError("its arrays do not match this run's state (shapes or dtypes)")
-        with np.load(os.path.join(path, "state.npz")) as data:
-            arrays = [data[f"arr_{i}"] for i in range(len(targets))]
-        with np.load(os.path.join(path, "metrics.npz")) as data:
-            metrics = {k: data[k] for k in data.files}
+        arrays, metrics = {}, {}
+        for name, out in (("state.npz", arrays), ("metrics.npz", metrics)):
+            try:  # allow_pickle stays off: a garbled archive is damage, not a pickle to trust
+                with np.load(os.path.join(path, name)) as data:
+                    out.update({k: data[k] for k in data.files})
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error):
+                raise ValueError(
+                    f"its {name} is not a complete NumPy archive (truncated or garbled)"
+                ) from None
+        arrays = [arrays.get(f"arr_{i}") for i in range(len(targets))]
+        if any(a is None for a in arrays):
+            raise ValueError("its state.npz lacks arrays of this run's state")
         leaves = [jax.device_put(a, t.sharding) for a, t in zip(arrays, targets, strict=True)]
         return jax.tree.unflatten(treedef, leaves), metrics
 
@@ -268,7 +280,10 @@ class RunDir:
         if failures:
             raise CheckpointError(
                 f"run_dir: no checkpoint of {self.path} can be read ({'; '.join(failures)}); "
-                "start a new run directory"
+                "the files were damaged after they were written (a full disk, an interrupted "
+                "copy). The config and log are intact: restore the checkpoints folder from a "
+                f"backup, or move {self.checkpoint_dir} aside and resume to train again from "
+                "update 0 in this directory, or start a new run directory"
             )
         return None
 
@@ -298,7 +313,7 @@ class RunDir:
         with open(os.path.join(self.path, METRICS_FILE), "a") as f:
             for u in range(updates):
                 row = {k: np.asarray(metrics[k][:, u]).tolist() for k in names}
-                f.write(json.dumps(row, allow_nan=True) + "\n")
+                f.write(jsonio.dumps(row) + "\n")
         if self.writer is not None:
             for u in range(updates):
                 step = int(metrics["timesteps"][0, u])
@@ -318,10 +333,10 @@ def read_log(path: str) -> dict[str, np.ndarray]:
     if not os.path.exists(log_path):
         raise FileNotFoundError(f"run_dir: {path} holds no {METRICS_FILE} (not a run directory?)")
     with open(log_path) as f:
-        rows = [json.loads(line) for line in f if line.strip()]
+        rows = [jsonio.loads(line) for line in f if line.strip()]
     if not rows:
         raise ValueError(f"run_dir: {log_path} is empty (the run logged no update yet)")
-    return {k: np.asarray([r[k] for r in rows]).T for k in rows[0]}
+    return {k: jsonio.as_array([r[k] for r in rows]).T for k in rows[0]}
 
 
 def load_run(path: str) -> Result:
@@ -330,7 +345,7 @@ def load_run(path: str) -> Result:
     if not os.path.exists(config_path):
         raise FileNotFoundError(f"run_dir: {path} holds no {CONFIG_FILE} (not a run directory)")
     with open(config_path) as f:
-        saved = json.load(f)
+        saved = jsonio.load(f)
     config, axes = Config.from_dict(saved["config"]), saved["axes"]
     metrics = read_log(path)
     if not axes:

@@ -11,7 +11,6 @@ import dataclasses
 import functools
 import importlib.util
 import itertools
-import json
 import os
 import time
 import warnings
@@ -22,14 +21,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rcpo_jax import presets
+from rcpo_jax import jsonio, presets
 from rcpo_jax import progress as progress_lib
 from rcpo_jax.acting import make_env
 from rcpo_jax.compiling import compiled, enable_compilation_cache, member_sharding, state_shapes
 from rcpo_jax.config import (
     Config,
+    EnvDefaultsWarning,
     check_field_names,
     field_names,
+    foreign_defaults_note,
     stack_hyperparams,
     static_field_names,
 )
@@ -88,6 +89,31 @@ class RunOptions:
             raise ValueError("tensorboard: needs tensorboardX: pip install 'rcpo_jax[tensorboard]'")
         if self.devices is not None and not list(self.devices):
             raise ValueError("devices: must name at least one device")
+
+
+def check_config(config: Any, caller: str) -> None:
+    """TypeError naming what `train`/`sweep` take when `config` is not a Config."""
+    if isinstance(config, Config):
+        return
+    from rcpo_jax.envs import names as env_names
+
+    hint = "build one with rcpo_jax.Config(env=..., ...) or rcpo_jax.Config.preset(name)"
+    if isinstance(config, str) and config in presets.PRESETS:
+        hint = f"for the preset, pass rcpo_jax.Config.preset({config!r})"
+    elif isinstance(config, str) and config in env_names():
+        preset = presets.ENV_DEFAULTS.get(config)
+        hint = (
+            f"for this env, pass rcpo_jax.Config.preset({preset!r}) (its own defaults) "
+            f"or rcpo_jax.Config(env={config!r}, ...)"
+            if preset
+            else f"for this env, pass rcpo_jax.Config(env={config!r}, ...)"
+        )
+    elif isinstance(config, dict):
+        hint = "for a dict of fields, pass rcpo_jax.Config(**fields) (each field is checked)"
+    raise TypeError(
+        f"config: {caller} takes a rcpo_jax.Config (got {type(config).__name__} "
+        f"{config!r:.60}); {hint}"
+    )
 
 
 def default_chunk_updates(num_updates: int, rows: int = 10) -> int:
@@ -164,21 +190,6 @@ class Members:
     evaluations: list
 
 
-def cartpole_defaults_note(config: Config) -> str | None:
-    """A note when an env with a preset of its own runs with every other field at Config's
-    defaults, which are CartPole's (`Config(env="halfcheetah")`); None otherwise."""
-    preset = presets.ENV_DEFAULTS.get(config.env)
-    defaults = Config(env=config.env)
-    if preset in (None, config.env) or config != defaults:
-        return None
-    net = "x".join(map(str, defaults.hidden_sizes))
-    return (
-        f"env: {config.env} with Config's defaults, which are CartPole's ({defaults.num_envs} "
-        f"envs x {defaults.num_steps} steps, {net} {defaults.activation}); "
-        f"Config.preset({preset!r}) is this env's starting point"
-    )
-
-
 def run_members(
     config: Config,
     configs: Sequence[Config],
@@ -189,9 +200,9 @@ def run_members(
     num_updates = config.num_updates
     options.validate(num_updates)
     make_env(config)  # a missing extra (MuJoCo for HalfCheetah) fails here, before compiling
-    note = cartpole_defaults_note(config)
+    note = foreign_defaults_note(config)
     if note:
-        warnings.warn(note, stacklevel=3)
+        warnings.warn(note, EnvDefaultsWarning, stacklevel=3)
     chunk = options.chunk_updates or default_chunk_updates(num_updates)
     directory = (
         RunDir(
@@ -272,7 +283,7 @@ def run_members(
                 eval_seconds += time.perf_counter() - eval_start
                 if directory:
                     with open(os.path.join(directory.path, "eval.jsonl"), "a") as f:
-                        f.write(json.dumps(evaluations[-1]) + "\n")
+                        f.write(jsonio.dumps(evaluations[-1]) + "\n")
             steps = done * config.batch_size
             last = {k: v[:, -1] for k, v in metrics.items()}
             if meter:
@@ -338,7 +349,8 @@ def train(
     """Train one agent with `config` and return its Result (metrics are `[num_updates]`).
 
     `config` is a `Config` (e.g. `Config.preset("cartpole-seed")` or
-    `Config(env="cartpole", lagrange_lr=0.05)`), not an env name or a dict. The run has
+    `Config(env="cartpole", lagrange_lr=0.05)`); anything else (an env name, a dict) is a
+    TypeError that says how to build one. The run has
     `config.num_updates` updates: `total_timesteps` rounded up to whole rollouts of
     `num_envs * num_steps` steps. The keyword options are `sweep`'s and change how the run
     is carried out, never its numbers.
@@ -352,6 +364,7 @@ def train(
         rcpo_jax.rundir.CheckpointError: no checkpoint of the run directory can be read.
         DivergenceError: the run became non-finite (with `on_divergence="raise"`).
     """
+    check_config(config, "train")
     options = RunOptions(
         chunk_updates, progress, on_chunk, run_dir, resume, checkpoint_every, tensorboard,
         on_divergence, eval_every, eval_episodes, devices,
@@ -410,6 +423,7 @@ def sweep(
         ValueError: a static field as an axis, axes of different lengths, a value out of
             range (named), before anything is compiled; and `train`'s errors.
     """
+    check_config(config, "sweep")
     options = RunOptions(
         chunk_updates, progress, on_chunk, run_dir, resume, checkpoint_every, tensorboard,
         on_divergence, eval_every, eval_episodes, devices,

@@ -262,7 +262,7 @@ def bad_inputs(r):
             "sweep axes: must all have the same length",
         ),
         ([*t, "--json", str(r / "taken.json")], 2, "--json: "),
-        ([*t, "--json", str(r / "nodir" / "out.json")], 2, "--json: the folder"),
+        ([*t, "--json", str(r / "afile" / "out.json")], 2, "--json: "),
         ([*t, "--save", run], 2, "--save: "),
         ([*t, "--chunk-updates", "0"], 2, "chunk_updates: must be an integer"),
         ([*t, "--checkpoint-every", "-1", "--run-dir", str(r / "new")], 2, "checkpoint_every"),
@@ -410,4 +410,4 @@ def test_unknown_flag_names_the_nearest_flag_and_the_commands_help(capsys):
 def test_cli_eval_names_the_env_and_member(runs, capsys):
     assert main(["eval", "--run-dir", str(runs / "sweep"), "--member", "1", "--episodes", "1"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["env"] == "cartpole" and out["member"] == 1 and out["simulator"] == "mjx"
+    assert out["env"] == "cartpole" and out["member"] == 1 and out["simulator"] == "jax"
