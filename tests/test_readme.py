@@ -43,8 +43,15 @@ def bash_lines(page: str) -> list[str]:
     return lines
 
 
-def _env() -> dict[str, str]:
-    return {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT}
+@pytest.fixture(scope="module")
+def env(tmp_path_factory) -> dict[str, str]:
+    """The examples' environment: one persistent compilation cache shared by all of them.
+
+    The pages use the same small configs on purpose, so most programs compile once here.
+    """
+    env = {k: v for k, v in os.environ.items() if k != "RCPO_JAX_NO_COMPILATION_CACHE"}
+    cache = str(tmp_path_factory.mktemp("compilation-cache"))
+    return {**env, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT, "RCPO_JAX_COMPILATION_CACHE": cache}
 
 
 def _hooks():
@@ -65,23 +72,23 @@ def test_the_pages_have_examples_and_mark_them():
 
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("page", [p for p in PAGES if python_script(p)])
-def test_python_examples_run(page, tmp_path):
+def test_python_examples_run(page, tmp_path, env):
     script = tmp_path / "page.py"
     script.write_text(python_script(page))
-    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=_env(),
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=550)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-4000:]
 
 
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("page", [p for p in PAGES if bash_lines(p)])
-def test_command_line_examples_run(page, tmp_path):
+def test_command_line_examples_run(page, tmp_path, env):
     for command in bash_lines(page):
         if command == ACTIVATE:
             continue
         argv = shlex.split(command)
         assert argv[:3] == ["python", "-m", "rcpo_jax"], command
-        proc = subprocess.run([sys.executable, *argv[1:]], cwd=tmp_path, env=_env(),
+        proc = subprocess.run([sys.executable, *argv[1:]], cwd=tmp_path, env=env,
                               capture_output=True, text=True, timeout=300)  # fmt: skip
         assert proc.returncode == 0, (command, proc.stderr[-4000:])
         assert "Traceback" not in proc.stderr, (command, proc.stderr[-4000:])
