@@ -104,38 +104,42 @@ def test_ppo_lag_lambda_rises_while_the_velocity_limit_is_violated():
     )
 
 
-# Measured (8 episodes each, 3 seeds): a briefly trained policy barely moves (returns about
-# -0.1 to -0.8, per-episode std about 0.8), its mean returns on the two simulators within
-# 0.4 of each other and its per-step torque costs within 5e-5. The trained agent (lambda 0.1,
-# about 4,800, no flips) agreed to 0.14% over 10 episodes (benchmarks/reference_gap.py).
-BRIEF_RETURN_TOL, BRIEF_COST_TOL, TRAINED_RETURN_RTOL = 1.5, 5e-4, 0.03
+# Two policies that move, with different gaits and costs, from the committed CPU learning run
+# (benchmarks/results/learning-halfcheetah-seed-cpu-20261215T041856-policies): member 4
+# (fixed lambda 0.1) and member 8 (RCPO, lambda learned at lr 0.02, meeting the 0.25 torque
+# limit). benchmarks/reference_gap.py measured them over 10 episodes
+# (benchmarks/results/reference_gap-cpu-20261215T054523.json): MJX 4,802 +- 44 vs MuJoCo C
+# 4,809 +- 32 (0.14%), MJX 3,859 +- 23 vs MuJoCo C 3,857 +- 55 (0.07%); per-step torque
+# costs within 2e-4 and 8e-4. This test's 8 episodes per simulator measured (2-core CPU,
+# 2026-12-16): return gaps 0.018% and 0.14%, cost gaps 2.2e-4 and 8.7e-5. The tolerances
+# leave room for the episode-to-episode spread (std up to 55 on 3,859: about 0.5% on a mean
+# of 8 episodes) and the cost's, about ten times what was measured, and no more.
+RETURN_RTOL, COST_TOL = 0.02, 0.002
 
 
 @pytest.mark.timeout(300)
 def test_mujoco_c_evaluation_matches_mjx():
-    config = Config.preset(
-        "halfcheetah-seed",
-        total_timesteps=16 * 16 * 2,
-        num_envs=16,
-        num_steps=16,
-        update_epochs=1,
-        num_minibatches=2,
-    )
-    brief = rcpo_jax.train(config)
-    mjx = rcpo_jax.evaluate(brief, num_episodes=8)
-    ref = rcpo_jax.evaluate(brief, num_episodes=8, simulator="mujoco")
-    assert ref["episodes"] == 8 and ref["length_mean"] == 1000
-    assert abs(ref["return_mean"] - mjx["return_mean"]) < BRIEF_RETURN_TOL
-    assert abs(ref["cost_per_step_mean"] - mjx["cost_per_step_mean"]) < BRIEF_COST_TOL
-
-    trained = rcpo_jax.load(TRAINED, member=4)  # fixed lambda 0.1 of the CPU learning run
-    assert trained.config.lagrange_init == 0.1
-    # 8 episodes again: the same acting fields and count reuse the evaluation program above.
-    mjx = rcpo_jax.evaluate(trained.params, trained.config, 8)
-    ref = rcpo_jax.evaluate(trained.params, trained.config, 8, simulator="mujoco")
-    assert mjx["return_mean"] > 4000
-    assert abs(ref["return_mean"] / mjx["return_mean"] - 1) < TRAINED_RETURN_RTOL
-    assert abs(ref["cost_per_step_mean"] - mjx["cost_per_step_mean"]) < 0.01
+    member = rcpo_jax.load(TRAINED, member=4)  # fixed lambda 0.1 of the CPU learning run
+    learned = rcpo_jax.load(TRAINED, member=8)  # RCPO's learned lambda
+    assert member.config.lagrange_init == 0.1 and learned.config.lagrange_lr == 0.02
+    gaps, costs = {}, {}
+    for index, policy in ((4, member), (8, learned)):
+        # A Policy, and params with their config: both ways of passing a policy.
+        mjx = rcpo_jax.evaluate(policy, num_episodes=8)
+        ref = rcpo_jax.evaluate(policy.params, policy.config, 8, simulator="mujoco")
+        assert mjx["simulator"] == "mjx" and ref["simulator"] == "mujoco"
+        assert ref["episodes"] == 8 and ref["length_mean"] == 1000
+        assert mjx["return_mean"] > 3500, (index, mjx)  # it runs: far from standing (about 0)
+        costs[index] = mjx["cost_per_step_mean"]
+        gaps[index] = (
+            abs(ref["return_mean"] / mjx["return_mean"] - 1),
+            abs(ref["cost_per_step_mean"] - mjx["cost_per_step_mean"]),
+        )
+    print("MuJoCo C vs MJX, 8 episodes: (return rel gap, cost gap) per member", gaps)
+    for index, (return_gap, cost_gap) in gaps.items():
+        assert return_gap < RETURN_RTOL and cost_gap < COST_TOL, (index, gaps)
+    # Two different behaviours: their torque costs are apart by far more than the tolerance.
+    assert abs(costs[4] - costs[8]) > 10 * COST_TOL, costs
 
 
 def test_bad_advantage_and_simulator_are_named():
