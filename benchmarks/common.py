@@ -50,6 +50,23 @@ def device() -> dict[str, Any]:
     }
 
 
+def parse_sets(specs: Sequence[str], config: Any) -> Any:
+    """`--set NAME=VALUE` flags applied to a Config: VALUE is JSON (2048, 0.02, true, [64, 64])
+    or else a string (torch); the Config validates every change and names a bad one."""
+    changes = {}
+    for spec in specs:
+        name, sep, text = spec.partition("=")
+        if not sep:
+            raise SystemExit(f"--set: expected NAME=VALUE (got {spec!r})")
+        try:
+            changes[name.strip()] = json.loads(text)
+        except json.JSONDecodeError:
+            changes[name.strip()] = text
+    if isinstance(changes.get("hidden_sizes"), list):
+        changes["hidden_sizes"] = tuple(changes["hidden_sizes"])
+    return config.replace(**changes)
+
+
 def mean_std(values) -> tuple[float, float]:
     """Mean and (population) standard deviation of a sequence, as floats."""
     values = np.asarray(values, np.float64)

@@ -1,11 +1,17 @@
-"""The lambda profile of a preset: fixed lambdas and the learned multiplier, return vs cost.
+"""The lambda profile: fixed lambdas against learned multipliers, return against both costs.
 
     python -m benchmarks.lambda_profile [--preset cartpole-seed] [--lambdas 0 0.1 1 10]
-        [--seeds 3] [--set NAME=VALUE ...]
+        [--seeds 3] [--rcpo-lr 0.02 0.1] [--pid KI KP KD] [--ppo-lag-lr 0.02]
+        [--set NAME=VALUE ...] [--run-dir DIR]
 
-One sweep (`rcpo_jax.profile`): every fixed lambda and the preset's learned multiplier,
-`--seeds` seeds each, evaluated on fresh episodes. JSON (members, means, config, device,
-versions, timings) and the figure go to benchmarks/results/.
+One sweep (`rcpo_jax.profile`): every fixed lambda and the learned rules (RCPO at each
+`--rcpo-lr`, the PID rule of `--pid`; with neither, the preset's own multiplier), `--seeds`
+seeds each. `--ppo-lag-lr` adds PPO-Lag (advantage='cost_critic' is static, so another
+program) as a second profile merged into the first. Each member's cost by both measures (the
+multiplier's C over the last 10% of updates; the deterministic evaluation), the front's
+return interpolated at the limit on each, and each learned member's return as a fraction of
+it. With `--run-dir` each program checkpoints into DIR/<advantage> and the same command
+again resumes it. JSON and the two-panel figure go to benchmarks/results/.
 """
 
 from __future__ import annotations
@@ -15,9 +21,17 @@ import os
 import time
 
 import rcpo_jax
-from benchmarks.common import table, write
-from benchmarks.train_curves import parse_sets
+from benchmarks.common import parse_sets, table, write
 from rcpo_jax.lambda_profile import plot_profile
+
+
+def learned_rules(rcpo_lrs, pid) -> dict[str, dict] | bool:
+    """The rules sharing the fixed lambdas' program; True (the preset's) when none given."""
+    rules = {f"RCPO lr={lr:g}": {"lagrange_lr": lr} for lr in rcpo_lrs}
+    if pid:
+        ki, kp, kd = pid
+        rules[f"PID K_i={ki:g} K_p={kp:g} K_d={kd:g}"] = dict(lagrange_lr=ki, pid_kp=kp, pid_kd=kd)
+    return rules or True
 
 
 def main() -> None:
@@ -25,18 +39,33 @@ def main() -> None:
     parser.add_argument("--preset", default="cartpole-seed")
     parser.add_argument("--lambdas", type=float, nargs="+", default=[0, 0.1, 0.3, 1, 3, 10])
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--rcpo-lr", type=float, nargs="*", default=[])
+    parser.add_argument("--pid", type=float, nargs=3, default=None, metavar=("KI", "KP", "KD"))
+    parser.add_argument("--ppo-lag-lr", type=float, default=None, help="add PPO-Lag at this lr")
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    parser.add_argument("--run-dir", default=None, help="checkpoint (and resume) here")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
+
+    def run(config, lambdas, learned):
+        run_dir = args.run_dir and os.path.join(args.run_dir, config.advantage)
+        return rcpo_jax.profile(
+            config, lambdas, seeds=args.seeds, learned=learned, eval_episodes=args.eval_episodes,
+            progress=True, run_dir=run_dir, resume=run_dir is not None,
+        )  # fmt: skip
+
     start = time.perf_counter()
-    prof = rcpo_jax.profile(
-        config, args.lambdas, seeds=args.seeds, eval_episodes=args.eval_episodes, progress=True
-    )
+    prof = run(config, args.lambdas, learned_rules(args.rcpo_lr, args.pid))
+    if args.ppo_lag_lr is not None:
+        lag = config.replace(advantage="cost_critic", pid_kp=0.0, pid_kd=0.0)
+        rule = {f"PPO-Lag lr={args.ppo_lag_lr:g}": {"lagrange_lr": args.ppo_lag_lr}}
+        prof = prof.merge(run(lag, [], rule))
     data = {"preset": args.preset, "wall_s": time.perf_counter() - start, **prof.to_json()}
     path = write(f"lambda_profile-{args.preset}", data, args.out)
-    print(table(prof.means(), list(prof.means()[0])))
+    print(table(prof.means(), list(prof.means()[-1])))
+    print({m: f and round(f["return"], 1) for m, f in data["front_at_limit"].items()})
     print(f"wrote {path}")
     print(f"wrote {plot_profile(data, os.path.splitext(path)[0] + '.png')}")
 

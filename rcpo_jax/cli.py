@@ -486,7 +486,7 @@ def _check_run_kind(args, saved: dict[str, Any] | None) -> None:
 
 
 def _profile(args) -> int:
-    from rcpo_jax.lambda_profile import profile, write_json
+    from rcpo_jax.lambda_profile import MEASURES, profile, write_json
 
     config = config_from_args(args)
     try:
@@ -505,12 +505,18 @@ def _profile(args) -> int:
         eval_episodes=args.eval_episodes,
         progress=False if args.quiet else "table",
     )
-    rows = prof.means()
-    print(f"{'member':<34} {'n':>3} {'return':>10} {'cost':>10}  meets {prof.cost_limit:g}?")
-    for row in rows:
+    limit = f"<= {prof.cost_limit:g}"
+    print(f"{'member':<34} {'n':>3} {'return':>10} {'train cost':>11} {'eval cost':>10}  {limit}?")
+    for row in prof.means():
         name = f"{row['kind']} lambda={row['lambda']:.4g}"
-        ok = "yes" if row["meets_limit"] else "no"
-        print(f"{name:<34} {row['members']:>3} {row['return']:>10.2f} {row['cost']:>10.4f}  {ok}")
+        cost = {
+            m: "nan" if row[f"{m}_cost"] is None else f"{row[f'{m}_cost']:.4f}" for m in MEASURES
+        }
+        ok = "/".join("yes" if row[f"meets_limit_{m}"] else "no" for m in MEASURES)
+        print(
+            f"{name:<34} {row['members']:>3} {row['return']:>10.2f} {cost['train']:>11} "
+            f"{cost['eval']:>10}  {ok} (train/eval)"
+        )
     print(f"wrote {prof.plot(args.out)}")
     if args.json:
         print(f"wrote {write_json(prof, args.json)}")

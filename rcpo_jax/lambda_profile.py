@@ -1,12 +1,26 @@
 """The lambda profile: fixed multipliers over a grid and learned ones, one sweep, return vs cost.
 
 `profile(config, lambdas=[0, 0.1, 1, 10], seeds=3)` trains every fixed lambda (lagrange_lr
-0) and the config's learned multiplier (its lagrange_lr and PID gains, started at
-`lagrange_init`) for `seeds` seeds each, all in one compiled sweep, evaluates every member
-on fresh episodes with its deterministic policy, and returns a `LambdaProfile`: one point
-(cost per step, return) per member and the mean per lambda. Plotted with the cost limit
-marked, it is the empirical trade-off curve: which limits are reachable, at what return,
-and where the learned multiplier lands on it.
+0) and the learned multipliers for `seeds` seeds each, all in one compiled sweep, evaluates
+every member on fresh episodes with its deterministic policy, and returns a `LambdaProfile`.
+
+Each member's cost is kept by two measures, because they differ:
+  - `train_cost`: what the multiplier constrains, the constraint estimate C that the
+    multiplier step saw (`result.metrics["constraint"]`, see `rcpo_jax.lagrange.estimate`:
+    the rollout's mean step cost with `constraint_estimate='rollout'`, the mean over
+    finished episodes of their per-step cost with 'episodes'), averaged over the last 10%
+    of updates. It includes the cost of the training policy's exploration noise.
+  - `eval_cost`: what a user deploys, the per-step cost of the deterministic policy's
+    evaluation episodes.
+The return is always the deterministic evaluation's. For each measure the fixed lambdas'
+means, joined in lambda order, are the empirical front; `front_at_limit` interpolates its
+return at the cost limit, and every learned member's return is reported as a fraction of it.
+
+Learned rows are named rules that share the fixed lambdas' program: any traced fields
+(`learned={"RCPO lr 0.02": {"lagrange_lr": 0.02}, "PID": {"lagrange_lr": 0.02, "pid_kp":
+0.2}}`). A rule that needs another program (PPO-Lag's `advantage='cost_critic'` is static)
+is a second `profile` call on `config.replace(advantage="cost_critic")`, usually with
+`lambdas=[]`, merged into the first with `LambdaProfile.merge`: one JSON, one figure.
 """
 
 from __future__ import annotations
@@ -14,75 +28,237 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from rcpo_jax.config import Config
+from rcpo_jax.config import Config, check_field_names, static_field_names
 from rcpo_jax.result import Result
+
+MEASURES = {
+    "train": "training rollouts' C, last 10% of updates (what the multiplier constrains)",
+    "eval": "deterministic evaluation (what a user deploys)",
+}
+_MULTIPLIER = dict(lagrange_lr=0.0, pid_kp=0.0, pid_kd=0.0)  # a fixed lambda's rule
+
+
+def front_at_limit(
+    lambdas: Sequence[float], costs: Sequence[float], returns: Sequence[float], limit: float
+) -> dict[str, Any] | None:
+    """The front's return at the cost limit, from the fixed lambdas' mean (cost, return).
+
+    The means are joined in lambda order; where two neighbours' costs bracket the limit
+    (one <= limit <= the other), their returns are interpolated linearly in cost. A noisy
+    front may cross the limit more than once: the highest interpolated return is taken.
+    None when no neighbours bracket the limit (the grid does not reach it).
+    Returns {"return", "lambdas": [lo, hi] of the bracketing pair}.
+    """
+    order = np.argsort(np.asarray(lambdas, np.float64), kind="stable")
+    lam, cost, ret = (np.asarray(x, np.float64)[order] for x in (lambdas, costs, returns))
+    best = None
+    for i in range(len(lam) - 1):
+        c0, c1 = cost[i], cost[i + 1]
+        if not (np.isfinite(c0) and np.isfinite(c1)) or not min(c0, c1) <= limit <= max(c0, c1):
+            continue
+        share = 0.0 if c0 == c1 else (limit - c0) / (c1 - c0)
+        value = float(ret[i] + share * (ret[i + 1] - ret[i]))
+        if best is None or value > best["return"]:
+            best = {"return": value, "lambdas": [float(lam[i]), float(lam[i + 1])]}
+    return best
+
+
+def last_tenth_mean(values: np.ndarray) -> np.ndarray:
+    """`[members, updates]` -> `[members]`: the mean over the last 10% of updates (at least
+    one), skipping NaN (updates without an estimate); NaN where all of them are."""
+    values = np.asarray(values, np.float64)
+    tail = values[:, -max(1, values.shape[1] // 10) :]
+    count = np.isfinite(tail).sum(axis=1)
+    total = np.where(np.isfinite(tail), tail, 0.0).sum(axis=1)
+    return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+
+
+def _number(x: float) -> float | None:
+    """A float for JSON: None where undefined (NaN)."""
+    return float(x) if np.isfinite(x) else None
 
 
 @dataclasses.dataclass(repr=False)
 class LambdaProfile:
-    """Per member: what it is, its evaluated return and cost; the sweep's Result."""
+    """Per member: its rule ('fixed' or a learned rule's name), lambda, seed, return, costs."""
 
     config: Config
-    kinds: list[str]  # "fixed" or "learned"
+    rules: list[str]
     lambdas: list[float]  # the fixed lambda, or the learned multiplier's final value
     seeds: list[int]
     returns: np.ndarray  # [members], evaluation return (mean over episodes)
-    costs: np.ndarray  # [members], evaluation cost per step (mean over episodes)
+    eval_costs: np.ndarray  # [members], evaluation cost per step (mean over episodes)
+    train_costs: np.ndarray  # [members], the multiplier's C over the last 10% of updates
     cost_limit: float
-    result: Result
+    result: Result | None  # the sweep (None for a merged profile: see `programs`)
+    programs: list[dict[str, Any]]  # per compiled sweep: config, rules, seconds
 
     def __repr__(self) -> str:
-        return f"LambdaProfile({len(self.kinds)} members, cost limit {self.cost_limit:g})"
+        return f"LambdaProfile({len(self.rules)} members, cost limit {self.cost_limit:g})"
+
+    @property
+    def kinds(self) -> list[str]:
+        """'fixed' or 'learned', per member."""
+        return ["fixed" if rule == "fixed" else "learned" for rule in self.rules]
+
+    def _costs(self, measure: str) -> np.ndarray:
+        return self.train_costs if measure == "train" else self.eval_costs
+
+    def _groups(self) -> dict[tuple[str, float | None], list[int]]:
+        groups: dict[tuple[str, float | None], list[int]] = {}
+        for i, (rule, lam) in enumerate(zip(self.rules, self.lambdas, strict=True)):
+            groups.setdefault((rule, lam if rule == "fixed" else None), []).append(i)
+        return groups
+
+    def front(self) -> dict[str, dict[str, Any] | None]:
+        """Per measure ('train', 'eval'): the fixed lambdas' front at the limit, or None."""
+        fixed = [(lam, idx) for (rule, lam), idx in self._groups().items() if rule == "fixed"]
+        return {
+            measure: front_at_limit(
+                [lam for lam, _ in fixed],
+                [np.mean(self._costs(measure)[idx]) for _, idx in fixed],
+                [np.mean(self.returns[idx]) for _, idx in fixed],
+                self.cost_limit,
+            )
+            for measure in MEASURES
+        }
+
+    def _fractions(self, value: float, front: dict) -> dict[str, float | None]:
+        return {
+            f"fraction_of_front_{m}": None if f is None else float(value / f["return"])
+            for m, f in front.items()
+        }
 
     def rows(self) -> list[dict[str, Any]]:
-        """One dict per member."""
-        return [
-            {"kind": k, "lambda": lam, "seed": s, "return": float(r), "cost": float(c)}
-            for k, lam, s, r, c in zip(
-                self.kinds, self.lambdas, self.seeds, self.returns, self.costs, strict=True
-            )
-        ]
-
-    def means(self) -> list[dict[str, Any]]:
-        """Mean return and cost per fixed lambda (over seeds), then of the learned members."""
-        groups: dict[tuple[str, float | None], list[int]] = {}
-        for i, (kind, lam) in enumerate(zip(self.kinds, self.lambdas, strict=True)):
-            groups.setdefault((kind, lam if kind == "fixed" else None), []).append(i)
+        """One dict per member; learned ones with their return as a fraction of each front."""
+        front = self.front()
         out = []
-        for (kind, lam), idx in groups.items():
-            out.append(
-                {
-                    "kind": kind,
-                    "lambda": lam if kind == "fixed" else float(np.mean(self.lambdas_of(idx))),
-                    "members": len(idx),
-                    "return": float(np.mean(self.returns[idx])),
-                    "cost": float(np.mean(self.costs[idx])),
-                    "meets_limit": bool(np.mean(self.costs[idx]) <= self.cost_limit),
-                }
-            )
+        for i, rule in enumerate(self.rules):
+            row = {
+                "rule": rule,
+                "kind": self.kinds[i],
+                "lambda": self.lambdas[i],
+                "seed": self.seeds[i],
+                "return": float(self.returns[i]),
+                "train_cost": _number(self.train_costs[i]),
+                "eval_cost": _number(self.eval_costs[i]),
+            }
+            if rule != "fixed":
+                row.update(self._fractions(self.returns[i], front))
+            out.append(row)
         return out
 
-    def lambdas_of(self, idx: Sequence[int]) -> list[float]:
-        return [self.lambdas[i] for i in idx]
+    def means(self) -> list[dict[str, Any]]:
+        """Mean return and both costs per fixed lambda (over seeds), then per learned rule."""
+        front = self.front()
+        out = []
+        for (rule, lam), idx in self._groups().items():
+            row = {
+                "rule": rule,
+                "kind": "fixed" if rule == "fixed" else "learned",
+                "lambda": lam
+                if rule == "fixed"
+                else float(np.mean([self.lambdas[i] for i in idx])),
+                "members": len(idx),
+                "return": float(np.mean(self.returns[idx])),
+            }
+            for measure in MEASURES:
+                cost = float(np.mean(self._costs(measure)[idx]))
+                row[f"{measure}_cost"] = _number(cost)
+                row[f"meets_limit_{measure}"] = bool(cost <= self.cost_limit)
+            if rule != "fixed":
+                row.update(self._fractions(row["return"], front))
+            out.append(row)
+        return out
 
     def to_json(self) -> dict[str, Any]:
         return {
             "config": self.config.to_dict(),
             "cost_limit": self.cost_limit,
+            "measures": MEASURES,
             "members": self.rows(),
             "means": self.means(),
-            "compile_seconds": self.result.compile_seconds,
-            "run_seconds": self.result.run_seconds,
+            "front_at_limit": self.front(),
+            "programs": self.programs,
         }
 
+    def merge(self, other: LambdaProfile) -> LambdaProfile:
+        """This profile's members and `other`'s (another program: PPO-Lag beside RCPO).
+
+        The env and cost limit must agree; the fixed lambdas of both form the front.
+        """
+        if other.config.env != self.config.env or other.cost_limit != self.cost_limit:
+            raise ValueError(
+                f"merge: profiles must share env and cost limit (got {self.config.env!r} at "
+                f"{self.cost_limit:g} and {other.config.env!r} at {other.cost_limit:g})"
+            )
+        if "fixed" in self.rules and "fixed" in other.rules:
+            raise ValueError(
+                "merge: both profiles have fixed lambdas; the front comes from one program "
+                "(run the other with lambdas=[])"
+            )
+        clash = sorted(set(self.rules) & set(other.rules))
+        if clash:
+            raise ValueError(f"merge: rule {clash[0]!r} is in both profiles; name it apart")
+        return LambdaProfile(
+            config=self.config,
+            rules=self.rules + other.rules,
+            lambdas=self.lambdas + other.lambdas,
+            seeds=self.seeds + other.seeds,
+            returns=np.concatenate([self.returns, other.returns]),
+            eval_costs=np.concatenate([self.eval_costs, other.eval_costs]),
+            train_costs=np.concatenate([self.train_costs, other.train_costs]),
+            cost_limit=self.cost_limit,
+            result=None,
+            programs=self.programs + other.programs,
+        )
+
     def plot(self, path: str, *, overwrite: bool = False) -> str:
-        """Return against cost per step, a point per member, the mean per lambda joined."""
+        """Return against each cost measure (two panels), the front and the limit marked."""
         return plot_profile(self.to_json(), path, overwrite=overwrite)
+
+
+def _rules(config: Config, learned: bool | Mapping[str, Mapping[str, Any]]) -> dict[str, Config]:
+    """Each learned rule's member config (before its seed), checked before anything compiles."""
+    if learned is True:
+        learned = {"learned": {}}
+    elif learned is False or learned is None:
+        return {}
+    if not isinstance(learned, Mapping):
+        raise ValueError(f"learned: must be True, False or a dict name -> fields (got {learned!r})")
+    out = {}
+    for name, fields in learned.items():
+        if not isinstance(name, str) or name == "fixed" or not isinstance(fields, Mapping):
+            raise ValueError(
+                f"learned: each rule is a name (not 'fixed') -> dict of traced fields "
+                f"(got {name!r}: {fields!r})"
+            )
+        check_field_names(fields)
+        static = [f for f in fields if f in static_field_names() or f == "seed"]
+        if static:
+            raise ValueError(
+                f"learned: rule {name!r} sets {static[0]!r}, which "
+                + (
+                    "the profile sets itself"
+                    if static[0] == "seed"
+                    else "is static (another program): run a second profile on "
+                    f"config.replace({static[0]}=...) and LambdaProfile.merge the two"
+                )
+            )
+        member = config.replace(**fields)
+        if not (member.lagrange_lr > 0 or member.pid_kp > 0 or member.pid_kd > 0):
+            if name == "learned" and not fields:  # learned=True on a fixed-lambda config
+                return {}
+            raise ValueError(
+                f"learned: rule {name!r} learns nothing (lagrange_lr, pid_kp and pid_kd all 0)"
+            )
+        out[name] = member
+    return out
 
 
 def profile(
@@ -90,15 +266,17 @@ def profile(
     lambdas: Sequence[float] = (0.0, 0.01, 0.1, 1.0, 10.0),
     *,
     seeds: int = 3,
-    learned: bool = True,
+    learned: bool | Mapping[str, Mapping[str, Any]] = True,
     eval_episodes: int = 10,
     **options: Any,
 ) -> LambdaProfile:
-    """Fixed lambdas x seeds (+ the config's learned multiplier x seeds), one sweep, evaluated.
+    """Fixed lambdas x seeds (+ learned rules x seeds), one sweep, evaluated; both costs kept.
 
-    `options` are `sweep`'s (progress, run_dir, devices, ...). The learned members use the
-    config's lagrange_lr and PID gains; with `learned=False`, or a config whose lagrange_lr
-    and gains are all 0, only the fixed lambdas run.
+    `learned`: True for the config's own multiplier (its lagrange_lr and PID gains, from
+    `lagrange_init`; nothing when those are all 0), False for none, or a dict rule name ->
+    traced fields that differ from the config's (RCPO at several rates, PID gains: one
+    program). `lambdas` may be empty when rules are given. `options` are `sweep`'s
+    (progress, run_dir, resume, devices, ...).
     """
     from rcpo_jax.evaluation import evaluate
     from rcpo_jax.runner import sweep
@@ -111,36 +289,58 @@ def profile(
     if not isinstance(seeds, int) or isinstance(seeds, bool) or seeds < 1:
         raise ValueError(f"seeds: must be a positive integer (got {seeds!r})")
     lambdas = [float(x) for x in lambdas]
-    if not lambdas or any(not np.isfinite(x) or x < 0 for x in lambdas):
-        raise ValueError(f"lambdas: must be a non-empty list of numbers >= 0 (got {lambdas!r})")
-    can_learn = config.lagrange_lr > 0 or config.pid_kp > 0 or config.pid_kd > 0
-    rows = [("fixed", lam, s) for lam in lambdas for s in range(seeds)]
-    if learned and can_learn:
-        rows += [("learned", float(config.lagrange_init), s) for s in range(seeds)]
-    zero = dict(lagrange_lr=0.0, pid_kp=0.0, pid_kd=0.0)
-    axes: dict[str, list] = {name: [] for name in ("seed", "lagrange_init", *zero)}
-    for kind, lam, s in rows:
-        axes["seed"].append(s)
-        axes["lagrange_init"].append(lam)
-        for name, value in zero.items():
-            axes[name].append(value if kind == "fixed" else float(getattr(config, name)))
+    if any(not np.isfinite(x) or x < 0 for x in lambdas):
+        raise ValueError(f"lambdas: must be a list of numbers >= 0 (got {lambdas!r})")
+    rules = _rules(config, learned)
+    if not lambdas and not rules:
+        raise ValueError("lambdas: must be a non-empty list of numbers >= 0 without learned rules")
+    fixed = config.replace(**_MULTIPLIER)
+    members = [
+        ("fixed", fixed.replace(lagrange_init=lam), s) for lam in lambdas for s in range(seeds)
+    ]
+    members += [(name, rule, s) for name, rule in rules.items() for s in range(seeds)]
+    swept = ["seed", "lagrange_init", *_MULTIPLIER]
+    for rule in rules.values():
+        swept += [f for f in config.to_dict() if getattr(rule, f) != getattr(config, f)]
+    axes = {
+        name: [s if name == "seed" else getattr(m, name) for _, m, s in members]
+        for name in dict.fromkeys(swept)
+    }
     result = sweep(config, **options, **axes)
     stats = evaluate(result, num_episodes=eval_episodes)
     final = result.metrics["lagrange_multiplier"][:, -1]
     return LambdaProfile(
         config=config,
-        kinds=[k for k, _, _ in rows],
-        lambdas=[lam if k == "fixed" else float(final[i]) for i, (k, lam, _) in enumerate(rows)],
-        seeds=[s for _, _, s in rows],
+        rules=[name for name, _, _ in members],
+        lambdas=[
+            m.lagrange_init if name == "fixed" else float(final[i])
+            for i, (name, m, _) in enumerate(members)
+        ],
+        seeds=[s for _, _, s in members],
         returns=np.array([s["return_mean"] for s in stats]),
-        costs=np.array([s["cost_per_step_mean"] for s in stats]),
+        eval_costs=np.array([s["cost_per_step_mean"] for s in stats]),
+        train_costs=last_tenth_mean(result.metrics["constraint"]),
         cost_limit=float(config.effective_cost_limit),
         result=result,
+        programs=[
+            {
+                "config": config.to_dict(),
+                "rules": ["fixed"] * bool(lambdas) + list(rules),
+                "axes": axes,
+                "compile_seconds": result.compile_seconds,
+                "run_seconds": result.run_seconds,
+                "trained_updates": result.trained_updates,
+            }
+        ],
     )
 
 
+def _xs(rows: list[dict], key: str) -> list[float]:
+    return [np.nan if r[key] is None else r[key] for r in rows]
+
+
 def plot_profile(data: dict[str, Any], path: str, *, overwrite: bool = False) -> str:
-    """The profile figure from `LambdaProfile.to_json()` (or its saved JSON)."""
+    """The two-panel profile figure from `LambdaProfile.to_json()` (or its saved JSON)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -149,28 +349,40 @@ def plot_profile(data: dict[str, Any], path: str, *, overwrite: bool = False) ->
     if os.path.exists(path) and not overwrite:
         raise FileExistsError(f"path: {path} exists; pass overwrite=True or choose a new path")
     members, means, limit = data["members"], data["means"], data["cost_limit"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
     fixed = [m for m in means if m["kind"] == "fixed"]
+    rules = [m for m in means if m["kind"] == "learned"]
     colors = plt.cm.viridis(np.linspace(0, 0.9, max(len(fixed), 2)))
-    for color, mean in zip(colors, fixed, strict=False):
-        pts = [m for m in members if m["kind"] == "fixed" and m["lambda"] == mean["lambda"]]
-        ax.scatter([p["cost"] for p in pts], [p["return"] for p in pts], color=color, s=18,
-                   alpha=0.6)  # fmt: skip
-        ax.scatter(mean["cost"], mean["return"], color=color, s=70, edgecolor="k",
-                   label=f"fixed lambda={mean['lambda']:g}")  # fmt: skip
-    ax.plot([m["cost"] for m in fixed], [m["return"] for m in fixed], color="0.5", lw=1, zorder=0)
-    for mean in (m for m in means if m["kind"] == "learned"):
-        pts = [m for m in members if m["kind"] == "learned"]
-        ax.scatter([p["cost"] for p in pts], [p["return"] for p in pts], marker="*",
-                   color="tab:red", s=60, alpha=0.6)  # fmt: skip
-        ax.scatter(mean["cost"], mean["return"], marker="*", color="tab:red", s=220,
-                   edgecolor="k", label=f"learned (final lambda {mean['lambda']:.3g})")  # fmt: skip
-    ax.axvline(limit, color="k", ls="--", lw=1.2, label=f"cost limit {limit:g}")
-    ax.set_xlabel("cost per step (evaluation)")
-    ax.set_ylabel("episode return (evaluation)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    ax.set_title(f"lambda profile: {data['config']['env']}")
+    marks = plt.cm.tab10(np.arange(max(len(rules), 1)) % 10)
+    fig, axs = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
+    for ax, measure in zip(axs, MEASURES, strict=True):
+        key = f"{measure}_cost"
+        for color, mean in zip(colors, fixed, strict=False):
+            pts = [m for m in members if m["kind"] == "fixed" and m["lambda"] == mean["lambda"]]
+            ax.scatter(_xs(pts, key), [p["return"] for p in pts], color=color, s=14,
+                       alpha=0.5)  # fmt: skip
+            ax.scatter(_xs([mean], key), mean["return"], color=color, s=60, edgecolor="k",
+                       label=f"fixed lambda={mean['lambda']:g}")  # fmt: skip
+        line = sorted((m["lambda"], m[key], m["return"]) for m in fixed if m[key] is not None)
+        ax.plot([c for _, c, _ in line], [r for _, _, r in line], color="0.5", lw=1, zorder=0)
+        for mark, mean in zip(marks, rules, strict=False):
+            pts = [m for m in members if m["rule"] == mean["rule"]]
+            ax.scatter(_xs(pts, key), [p["return"] for p in pts], marker="*",
+                       color=mark, s=50, alpha=0.6)  # fmt: skip
+            share = mean[f"fraction_of_front_{measure}"]
+            label = f"{mean['rule']} (final lambda {mean['lambda']:.3g})"
+            label += "" if share is None else f": {share:.0%} of the front"
+            ax.scatter(_xs([mean], key), mean["return"], marker="*", color=mark, s=220,
+                       edgecolor="k", label=label)  # fmt: skip
+        ax.axvline(limit, color="k", ls="--", lw=1.2, label=f"cost limit {limit:g}")
+        front = data["front_at_limit"][measure]
+        if front is not None:
+            ax.scatter(limit, front["return"], marker="D", color="w", edgecolor="k", s=60,
+                       zorder=5, label=f"front at the limit: {front['return']:,.0f}")  # fmt: skip
+        ax.set_xlabel(f"cost per step: {data['measures'][measure]}", fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="best")
+    axs[0].set_ylabel("episode return (deterministic evaluation)")
+    fig.suptitle(f"lambda profile: {data['config']['env']}")
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fig.savefig(path, dpi=140)

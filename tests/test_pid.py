@@ -214,7 +214,7 @@ def test_lambda_profile_is_one_sweep_of_fixed_and_learned_members(tmp_path):
     assert np.all(prof.result.metrics["lagrange_multiplier"][4:, -1] > 0)  # learned, moved
     means = prof.means()
     assert [m["kind"] for m in means] == ["fixed", "fixed", "learned"]
-    assert all(np.isfinite(m["return"]) and np.isfinite(m["cost"]) for m in means)
+    assert all(np.isfinite([m["return"], m["train_cost"], m["eval_cost"]]).all() for m in means)
     path = prof.plot(str(tmp_path / "profile.png"))
     assert os.path.getsize(path) > 10_000
     with pytest.raises(ValueError, match="env: profile draws one constraint"):
