@@ -1,10 +1,11 @@
-"""Compile time of a first and a second process training the same config (persistent cache).
+"""How long does it compile? Fresh processes: cache off, into an empty cache, from a warm one.
 
     python -m benchmarks.compile_cache [--preset cartpole-seed] [--set total_timesteps=...]
 
-Each start is a fresh Python process sharing one new, empty cache folder; the first compiles
-and writes the cache, the second should load from it. Also measured: a process with the cache
-switched off (RCPO_JAX_NO_COMPILATION_CACHE=1).
+Each start is a fresh Python process training the same config (`Result.compile_seconds`:
+the AOT compile of the program); the second and third share one new, empty persistent
+cache folder (RCPO_JAX_COMPILATION_CACHE), the first has the cache off
+(RCPO_JAX_NO_COMPILATION_CACHE=1), which is what a change to the program costs.
 """
 
 from __future__ import annotations
@@ -16,33 +17,26 @@ import subprocess
 import sys
 import tempfile
 
-from benchmarks.common import table, write
+import rcpo_jax
+from benchmarks.common import parse_sets, result_line, table, write
 
 CHILD = """
 import json, sys, time
 start = time.perf_counter()
 import jax
 import rcpo_jax
-from rcpo_jax.cli import parse_axes
-config = rcpo_jax.Config.preset(sys.argv[1])
-changes = {k: v[0] for k, v in parse_axes(sys.argv[2:], config).items()}
-config = config.replace(**changes)
-result = rcpo_jax.train(config)
+result = rcpo_jax.train(rcpo_jax.Config.from_dict(json.loads(sys.argv[1])))
 print("RESULT " + json.dumps({"compile_s": result.compile_seconds, "run_s": result.run_seconds,
       "process_s": time.perf_counter() - start, "cache": jax.config.jax_compilation_cache_dir}))
 """
 
 
-def start(preset: str, sets: list[str], env: dict) -> dict:
+def start(config: rcpo_jax.Config, env: dict) -> dict:
     out = subprocess.run(
-        [sys.executable, "-c", CHILD, preset, *sets],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    line = [x for x in out.stdout.splitlines() if x.startswith("RESULT ")][-1]
-    return json.loads(line[len("RESULT ") :])
+        [sys.executable, "-c", CHILD, json.dumps(config.to_dict())],
+        env=env, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    return result_line(out.stdout)
 
 
 def main() -> None:
@@ -51,16 +45,18 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
+    config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
     cache = tempfile.mkdtemp(prefix="rcpo_jax_cache_")
     base = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
     on = {**base, "RCPO_JAX_COMPILATION_CACHE": cache}
     off = {**base, "RCPO_JAX_NO_COMPILATION_CACHE": "1"}
     rows = [
-        {"start": "cache off", **start(args.preset, args.set, off)},
-        {"start": "first (empty cache)", **start(args.preset, args.set, on)},
-        {"start": "second (warm cache)", **start(args.preset, args.set, on)},
+        {"start": "cache off", **start(config, off)},
+        {"start": "first (empty cache)", **start(config, on)},
+        {"start": "second (warm cache)", **start(config, on)},
     ]
-    path = write("compile_cache", {"preset": args.preset, "set": args.set, "rows": rows}, args.out)
+    payload = {"preset": args.preset, "set": args.set, "config": config.to_dict(), "rows": rows}
+    path = write("compile_cache", payload, args.out)
     print(table(rows, ["start", "compile_s", "run_s", "process_s"]))
     print(f"wrote {path}")
 

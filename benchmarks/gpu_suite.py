@@ -14,9 +14,12 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
   2. throughput: raw MJX, this library at 1/8/32/128 members, Brax PPO at a matched batch,
      CartPole against the PureJaxRL-style peer;
   3. compile_time: the HalfCheetah program's compile time, cold and from the persistent cache;
-  4. profile: HalfCheetah's lambda profile (`lambda_profile --preset halfcheetah-fast`: six
-     fixed lambdas and RCPO, 3 seeds, 1M steps each, return against torque);
-  5. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left).
+  4. profile_fine: HalfCheetah's lambda profile near the torque limit (issue 26:
+     `lambda_profile --preset halfcheetah-fast`, fixed lambdas 0.1 to 0.3 in steps of 0.02,
+     RCPO at lr 0.02 and 0.1 and PID (K_i 0.02, K_p 0.2) in the same program, PPO-Lag at lr
+     0.02 as a second one; 3 seeds, 1M steps each: 42 + 3 members, both cost measures);
+  5. profile: the coarse profile (lambdas 0 to 10, RCPO at lr 0.02, 3 seeds, 1M steps);
+  6. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left).
 A section starts only if its estimated minimum fits the budget left, and runs for at most its
 share of the budget (shares scaled up when the sections asked for with `--only` claim less
 than the whole) plus what the section before it left unused of its own; the summary says
@@ -39,6 +42,10 @@ import time
 from benchmarks.common import table
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# Issue 26's fine profile: 11 fixed lambdas around the torque limit's, and the learned rules
+# (PID: K_i as RCPO's slower rate, K_p = 10 K_i as the velocity table's PID-Lag, no K_d).
+FINE_LAMBDAS = [f"{0.1 + 0.02 * i:.2f}" for i in range(11)]
+FINE_RULES = ["--rcpo-lr", "0.02", "0.1", "--pid", "0.02", "0.2", "0", "--ppo-lag-lr", "0.02"]
 
 
 def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
@@ -79,6 +86,14 @@ def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
                 20,
                 0.2,
             ),
+            (
+                "profile_fine",
+                py + ["benchmarks.lambda_profile", "--preset", "cartpole-seed", "--lambdas",
+                      "0.1", "0.3", "--seeds", "1", *FINE_RULES, "--eval-episodes", "1",
+                      "--out", out, *tiny],
+                30,
+                0.3,
+            ),
         ]  # fmt: skip
     return [
         (
@@ -112,9 +127,19 @@ def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
             0.1,
         ),
         (
+            "profile_fine",
+            py + ["benchmarks.lambda_profile", "--preset", "halfcheetah-fast", "--lambdas",
+                  *FINE_LAMBDAS, *FINE_RULES, "--out", out],
+            # The seed figure's 24 members x 1M steps took 78 s of wall on an H100 (20.7 s
+            # compile, 49.8 s training, 16.7 s evaluation); 42 members here, then 3 PPO-Lag
+            # members in a second program (its own compile): about 200 s predicted.
+            240,
+            0.6,
+        ),
+        (
             "profile",
             py + ["benchmarks.lambda_profile", "--preset", "halfcheetah-fast",
-                  "--lambdas", "0", "0.1", "0.3", "1", "3", "10", "--set", "lagrange_lr=0.02",
+                  "--lambdas", "0", "0.1", "0.3", "1", "3", "10", "--rcpo-lr", "0.02",
                   "--out", out],
             150,
             0.4,

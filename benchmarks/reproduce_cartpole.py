@@ -1,18 +1,18 @@
 """The seed's CartPole example as one vmapped sweep: fixed lambda against RCPO (cost = cart x).
 
     python -m benchmarks.reproduce_cartpole                 # CPU, about half a minute
-    python -m benchmarks.reproduce_cartpole --plot benchmarks/results/<file>.json
+    python -m benchmarks.reproduce_cartpole --table benchmarks/results/<file>.json
 
 Members: fixed lambda in {0, 1, 10, 100, 1e6} (lagrange_lr = 0) and RCPO (lambda learned
 from 0) at each of `--rcpo-lr`, times `--seeds` seeds, all in one `sweep` call. Writes the JSON
-(every member's curves, config, device, versions, wall and compile time) and, from it, the
-figures (return and x-position against timesteps, one line per lambda with a band over seeds,
-the cost limit dashed and the safe zone x < alpha shaded; lambda against timesteps for RCPO).
+(every member's curves and evaluation, config, device, versions, wall and compile time), the
+figure (return, x-position and lambda against timesteps, a band over seeds, the limit
+dashed) and prints the markdown table per member group.
 """
 
 from __future__ import annotations
 
-from benchmarks.seed_figures import reproduce_main
+from benchmarks.common import reproduce_main
 
 FIXED_LAMBDAS = (0.0, 1.0, 10.0, 100.0, 1e6)
 

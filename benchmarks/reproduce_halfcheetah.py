@@ -1,18 +1,18 @@
 """The seed's HalfCheetah figure as one vmapped program: fixed lambda against RCPO, 3+ seeds each.
 
     python -m benchmarks.reproduce_halfcheetah --preset halfcheetah-fast   # GPU, minutes
-    python -m benchmarks.reproduce_halfcheetah --plot benchmarks/results/<file>.json
+    python -m benchmarks.reproduce_halfcheetah --table benchmarks/results/<file>.json
 
 Members: fixed lambda in {0, 1e-5, 0.1, 1, 10, 100} (lagrange_lr = 0) and RCPO (lambda learned
 from 0) at each of `--rcpo-lr`, times `--seeds` seeds, all in one `sweep` call. Writes the JSON
-(every member's curves, config, device, versions, wall and compile time) and, from it, the
-figures (return and average torque against timesteps, one line per lambda with a band over
-seeds, the cost limit dashed; lambda against timesteps for RCPO).
+(every member's curves and evaluation, config, device, versions, wall and compile time), the
+figure (return, average torque and lambda against timesteps, a band over seeds, the limit
+dashed) and prints the markdown table per member group.
 """
 
 from __future__ import annotations
 
-from benchmarks.seed_figures import reproduce_main
+from benchmarks.common import reproduce_main
 
 FIXED_LAMBDAS = (0.0, 1e-5, 0.1, 1.0, 10.0, 100.0)
 

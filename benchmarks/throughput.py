@@ -1,7 +1,8 @@
-"""Throughput side by side, one process, one device: raw MJX, rcpo_jax, Brax PPO, CartPole peer.
+"""How fast is it? Side by side, one process, one device: raw MJX, rcpo_jax, Brax PPO, the peer.
 
     python -m benchmarks.throughput [--sections cartpole halfcheetah brax]
         [--members 1 8 32 128] [--envs-per-member 256] [--updates 4]
+        [--cartpole-members 1 8 64]
 
 - halfcheetah: for each sweep size M, raw MJX steps/s of this library's `halfcheetah` env at
   the same total batch (M x envs per member, random actions, lax.scan, no learning), flat
@@ -12,17 +13,21 @@
   one member (default 8 x 256 = 2048 envs), against our sweep of that total batch and our
   single run with that many envs. brax 0.14.2 calls `jax.device_put_replicated`, which
   jax 0.11 removed: on one device a shim that stacks a leading axis of 1 stands in for it.
-- cartpole: rcpo_jax against the PureJaxRL-style peer in peer_ppo.py on gymnax CartPole-v1,
-  same env count, steps, epochs, minibatches and network, for 1 and 8 seeds
-  (`--cartpole-members`).
+- cartpole: rcpo_jax's CartPole defaults as sweeps of `--cartpole-members` members, and
+  beside them (where gymnax is installed) the PureJaxRL-style peer in peer_ppo.py on gymnax
+  CartPole-v1, same env count, steps, epochs, minibatches and network.
 
-Every number: compile separate (AOT compile, or the first timed block for Brax), one warm-up
-chunk, then `--repeats` timed chunks with block_until_ready before each clock read.
+Every number: compile apart (the Result's AOT compile, or the first timed block for Brax and
+the peer), one warm-up chunk, then the median of `--repeats` timed chunks (rcpo_jax's timed
+through `rcpo_jax.sweep`'s `on_chunk`, see `common.sweep_rate`). The JSON is written after
+every section. Sections are the functions in `SECTIONS` (name -> fn(args) -> rows); a new
+one is a function and an entry there, its flags added in `parser()`.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import time
 
@@ -30,19 +35,7 @@ import jax
 import jax.numpy as jnp
 
 import rcpo_jax
-from benchmarks.common import table, time_chunks, timed, write
-
-
-def train_sps(config: rcpo_jax.Config, members: int, updates: int, repeats: int) -> dict:
-    """Training steps/s (all members together) of an M-member sweep, compile separate."""
-    timing = time_chunks(config, members, updates, repeats)
-    seconds = sorted(timing["chunk_s"])[repeats // 2]
-    return {
-        "compile_s": timing["compile_s"],
-        "warmup_s": timing["warmup_s"],
-        "chunk_s": seconds,
-        "steps_per_s": timing["steps_per_chunk"] / seconds,
-    }
+from benchmarks.common import sweep_rate, table, timed, write
 
 
 def raw_env_sps(
@@ -100,7 +93,7 @@ def halfcheetah_section(args) -> list[dict]:
         nested = (
             raw if m == 1 else raw_env_sps("halfcheetah", base.num_envs, steps, args.repeats, m)
         )
-        ours = train_sps(base, m, args.updates, args.repeats)
+        ours = sweep_rate(base, m, args.updates, args.repeats)
         rows.append(
             {
                 "what": f"halfcheetah sweep {m} x {base.num_envs} envs",
@@ -136,8 +129,6 @@ def _brax_shim() -> None:
 def brax_section(args, total_envs: int) -> list[dict]:
     """Brax PPO at `total_envs`, and rcpo_jax single run and sweep at the same total batch."""
     _brax_shim()
-    import functools
-
     from brax import envs as brax_envs
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
@@ -193,7 +184,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
             "compile_s": t_first - start,
         }
     ]
-    single = train_sps(cfg.replace(num_envs=total_envs), 1, args.updates, args.repeats)
+    single = sweep_rate(cfg.replace(num_envs=total_envs), 1, args.updates, args.repeats)
     rows.append(
         {
             "what": f"rcpo_jax single run {total_envs} envs",
@@ -203,7 +194,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
         }
     )
     members = total_envs // cfg.num_envs
-    swept = train_sps(cfg, members, args.updates, args.repeats)
+    swept = sweep_rate(cfg, members, args.updates, args.repeats)
     rows.append(
         {
             "what": f"rcpo_jax sweep {members} x {cfg.num_envs} envs",
@@ -218,85 +209,79 @@ def brax_section(args, total_envs: int) -> list[dict]:
 
 
 def cartpole_section(args) -> list[dict]:
+    """rcpo_jax's CartPole sweeps, and the PureJaxRL-style peer beside them (gymnax's env)."""
     try:
         import gymnax  # noqa: F401  (the peer's env)
-    except ModuleNotFoundError:
-        return [{"what": "cartpole", "skipped": "gymnax is not installed (the peer's env)"}]
-    from benchmarks import peer_ppo
 
+        from benchmarks import peer_ppo
+    except ModuleNotFoundError:
+        peer_ppo = None
     rows = []
     config = rcpo_jax.Config(total_timesteps=8 * 128 * 1000)
     updates = args.cartpole_updates
     for members in args.cartpole_members:
-        ours = train_sps(config, members, updates, args.repeats)
-        peer_fn = peer_ppo.make_train(total_timesteps=updates * config.batch_size)
-        keys = jax.random.split(jax.random.PRNGKey(0), members)
-        peer = jax.jit(jax.vmap(peer_fn))
-        start = time.perf_counter()
-        peer_compiled = peer.lower(keys).compile()
-        peer_compile = time.perf_counter() - start
-
-        def call(fn=peer_compiled, keys=keys):
-            return fn(keys)
-
-        timed(call)  # warm-up
-        times = [timed(call)[1] for _ in range(args.repeats)]
-        peer_s = sorted(times)[len(times) // 2]
-        peer_sps = members * updates * config.batch_size / peer_s
-        rows.append(
-            {
-                "what": f"cartpole {members} member(s)",
-                "members": members,
-                "rcpo_jax_sps": ours["steps_per_s"],
-                "peer_sps": peer_sps,
-                "ratio": ours["steps_per_s"] / peer_sps,
-                "rcpo_jax_compile_s": ours["compile_s"],
-                "peer_compile_s": peer_compile,
-            }
-        )
+        ours = sweep_rate(config, members, updates, args.repeats)
+        row = {
+            "what": f"cartpole {members} member(s)",
+            "members": members,
+            "rcpo_jax_sps": ours["steps_per_s"],
+            "rcpo_jax_compile_s": ours["compile_s"],
+        }
+        if peer_ppo is None:
+            row["peer"] = "gymnax is not installed (the peer's env)"
+        else:
+            peer = jax.jit(
+                jax.vmap(peer_ppo.make_train(total_timesteps=updates * config.batch_size))
+            )
+            keys = jax.random.split(jax.random.PRNGKey(0), members)
+            start = time.perf_counter()
+            compiled = peer.lower(keys).compile()
+            row["peer_compile_s"] = time.perf_counter() - start
+            call = functools.partial(compiled, keys)
+            timed(call)  # warm-up
+            times = sorted(timed(call)[1] for _ in range(args.repeats))
+            row["peer_sps"] = members * updates * config.batch_size / times[len(times) // 2]
+            row["ratio"] = row["rcpo_jax_sps"] / row["peer_sps"]
+        rows.append(row)
+    one = rows[0]["rcpo_jax_sps"] / rows[0]["members"]
+    for row in rows:
+        row["rcpo_jax_sps_per_member_vs_1"] = row["rcpo_jax_sps"] / row["members"] / one
     return rows
 
 
+SECTIONS = {
+    "cartpole": cartpole_section,
+    "halfcheetah": halfcheetah_section,
+    "brax": lambda args: brax_section(args, args.brax_envs or 8 * args.envs_per_member),
+}
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sections", nargs="+", default=list(SECTIONS), choices=list(SECTIONS))
+    p.add_argument("--members", type=int, nargs="+", default=[1, 8, 32, 128])
+    p.add_argument("--envs-per-member", type=int, default=256)
+    p.add_argument("--updates", type=int, default=4, help="updates per timed chunk")
+    p.add_argument("--cartpole-updates", type=int, default=50)
+    p.add_argument("--cartpole-members", type=int, nargs="+", default=[1, 8])
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--brax-envs", type=int, default=None, help="default: 8 x envs/member")
+    p.add_argument("--out", default=None)
+    return p
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sections", nargs="+", default=["cartpole", "halfcheetah", "brax"])
-    parser.add_argument("--members", type=int, nargs="+", default=[1, 8, 32, 128])
-    parser.add_argument("--envs-per-member", type=int, default=256)
-    parser.add_argument("--updates", type=int, default=4, help="updates per timed chunk")
-    parser.add_argument("--cartpole-updates", type=int, default=50)
-    parser.add_argument("--cartpole-members", type=int, nargs="+", default=[1, 8])
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--brax-envs", type=int, default=None, help="default: 8 x envs/member")
-    parser.add_argument("--out", default=None)
-    args = parser.parse_args()
-
-    results = {}
-    path = None
-
-    def save() -> str:
+    args = parser().parse_args()
+    results, path = {}, None
+    for name in args.sections:
+        results[name] = SECTIONS[name](args)
+        print(f"\n[{name}]\n{table(results[name], list(results[name][0]))}", flush=True)
         # After every section, so that a run cut short keeps what it finished; each write
-        # replaces this run's own previous one (its results are a subset of the new one's).
-        nonlocal path
-        done = [name for name in args.sections if name in results]
-        payload = {"args": vars(args), "sections_done": done, "results": results}
+        # replaces this run's previous one (whose results are a subset of the new one's).
         if path:
             os.remove(path)
+        payload = {"args": vars(args), "sections_done": list(results), "results": results}
         path = write("throughput", payload, args.out)
-        return path
-
-    if "cartpole" in args.sections:
-        results["cartpole"] = cartpole_section(args)
-        print(table(results["cartpole"], list(results["cartpole"][0])), flush=True)
-        save()
-    if "halfcheetah" in args.sections:
-        results["halfcheetah"] = halfcheetah_section(args)
-        save()
-    if "brax" in args.sections:
-        results["brax"] = brax_section(args, args.brax_envs or 8 * args.envs_per_member)
-    path = save()
-    for name, rows in results.items():
-        print(f"\n[{name}]")
-        print(table(rows, list(rows[0])))
     print(f"wrote {path}")
 
 

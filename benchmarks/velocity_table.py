@@ -26,9 +26,7 @@ import time
 import numpy as np
 
 import rcpo_jax
-from benchmarks import train_curves
-from benchmarks.common import mean_std, table, write
-from rcpo_jax.rundir import holds_run
+from benchmarks.common import mean_std, parse_sets, table, write
 
 # OmniSafe's benchmarks/on-policy/README.md, Table 2, SafetyHalfCheetahVelocity-v1 (1e7 steps,
 # cost limit 25, their CPU runs): (reward mean, std, cost mean, std).
@@ -164,7 +162,7 @@ def main() -> None:
     if args.markdown:
         print(markdown(args.markdown))
         return
-    config = train_curves.parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
+    config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
     config = config.replace(total_timesteps=args.steps)
     table_rows = rows(args.lagrange_lr, args.pid_kp)
     if args.rows:
@@ -176,13 +174,12 @@ def main() -> None:
     members, timings = [], []
     for advantage, (names, axes) in sweeps(table_rows, args.seeds, args.first_seed).items():
         run_dir = None if args.run_dir is None else os.path.join(args.run_dir, advantage)
-        resume = run_dir is not None and holds_run(run_dir)
         start = time.perf_counter()
         result = rcpo_jax.sweep(
             config.replace(advantage=advantage),
             progress=True,
             run_dir=run_dir,
-            resume=resume,
+            resume=run_dir is not None,
             **axes,
         )
         wall = time.perf_counter() - start
@@ -196,7 +193,7 @@ def main() -> None:
             else rcpo_jax.evaluate(result, num_episodes=args.eval_episodes, simulator="mujoco")
         )
         ref_s = time.perf_counter() - t0
-        steps = result.num_members * config.num_updates * config.batch_size
+        steps = result.num_members * result.trained_updates * config.batch_size
         timings.append(
             {
                 "sweep": advantage,
@@ -207,7 +204,7 @@ def main() -> None:
                 "steps_per_s": steps / max(result.run_seconds, 1e-9),
                 "eval_mjx_s": mjx_s,
                 "eval_mujoco_s": ref_s,
-                "resumed": resume,
+                "resumed": result.trained_updates != config.num_updates,
             }
         )
         for i, name in enumerate(names):

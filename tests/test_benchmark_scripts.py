@@ -37,7 +37,12 @@ def test_reproduce_cartpole_writes_json_and_figures(tmp_path):
     assert {"jax", "python"} <= set(data["versions"])
     assert len(data["curves"]["lagrange_multiplier"]) == 6
     assert os.path.exists(path.replace(".json", ".png"))
-    assert os.path.exists(path.replace(".json", "-lambda.png"))
+    assert [r["lagrange_init"] for r in data["final"]] == [0.0, 1.0, 10.0, 100.0, 1e6, 0.0]
+    assert data["final"][-1]["lagrange_lr"] == 0.05 and data["final"][-1]["lambda"] > 0
+    assert {"eval_return_mean", "eval_cost_per_step_mean", "train_cost_last10pct"} <= set(
+        data["final"][0]
+    )
+    assert "| lagrange_init=1e+06, lagrange_lr=0 | 1 |" in proc.stdout  # the group table
 
 
 @pytest.mark.timeout(600)
@@ -49,7 +54,7 @@ def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     summary = json.load(open(tmp_path / "gpu_suite.json"))
     assert [r["section"] for r in summary["sections"]] == [
-        "velocity_lag", "seed_figure", "throughput", "compile_time"
+        "velocity_lag", "seed_figure", "throughput", "compile_time", "profile_fine"
     ]  # fmt: skip
     assert all(r["status"] == "ok" for r in summary["sections"]), summary
     # Three files only (the device returns 8 at most): every section's output is in the tar.
@@ -60,9 +65,23 @@ def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
     ]
     with tarfile.open(tmp_path / "gpu_suite-results.tar") as tar:
         names = tar.getnames()
-    for prefix in ("velocity_table-", "reproduce_halfcheetah-", "throughput-", "compile_cache-"):
-        assert [n for n in names if n.startswith(prefix) and n.endswith(".json")], (prefix, names)
-    assert [n for n in names if n.endswith(".png")]
+        found = {}
+        prefixes = ("velocity_table-", "reproduce_halfcheetah-", "throughput-", "compile_cache-",
+                    "lambda_profile-")  # fmt: skip
+        for prefix in prefixes:
+            (name,) = [n for n in names if n.startswith(prefix) and n.endswith(".json")]
+            found[prefix] = json.load(tar.extractfile(name))
+    assert [n for n in names if n.startswith("lambda_profile-") and n.endswith(".png")]
+    assert [n for n in names if n.startswith("reproduce_halfcheetah-") and n.endswith(".png")]
+    speed = found["throughput-"]["results"]
+    assert speed["cartpole"][0]["rcpo_jax_sps"] > 0 and speed["halfcheetah"][0]["train_sps"] > 0
+    profile = found["lambda_profile-"]
+    assert [m["rule"] for m in profile["means"]] == [
+        "fixed", "fixed", "RCPO lr=0.02", "RCPO lr=0.1", "PID K_i=0.02 K_p=0.2 K_d=0",
+        "PPO-Lag lr=0.02",
+    ]  # fmt: skip
+    assert [p["config"]["advantage"] for p in profile["programs"]] == ["penalized", "cost_critic"]
+    assert set(profile["front_at_limit"]) == {"train", "eval"}
 
 
 @pytest.mark.timeout(60)
@@ -84,7 +103,9 @@ def test_gpu_suite_scales_the_shares_of_the_sections_asked_for(tmp_path, monkeyp
     assert 95 <= b_limit <= 100, log
     gpu_suite.run_suite(str(tmp_path / "all"), budget=100.0)  # shares sum past 1: as given
     log = (tmp_path / "all" / "gpu_suite.log").read_text()
-    assert "== a: -c pass (limit 50 s)" in log and "== c: -c pass (limit 100 s)" in log
+    assert "== a: -c pass (limit 50 s)" in log  # c's share is the whole budget, less a's and b's
+    c_limit = int(re.search(r"== c: -c pass \(limit (\d+) s\)", log).group(1))
+    assert 95 <= c_limit <= 100, log
 
 
 @pytest.mark.timeout(60)
@@ -127,49 +148,8 @@ def test_velocity_table_merges_a_rows_seeds_across_files(tmp_path):
         velocity_table.markdown([paths[0], paths[3]])
 
 
-def test_halfcheetah_report_checks_the_plain_ppo_goal_it_is_given(tmp_path):
-    from benchmarks.halfcheetah_report import report
-    from rcpo_jax import Config
-
-    returns = [7400.0, 7100.0, 6900.0]
-    data = {
-        "config": Config.preset("halfcheetah-fast").to_dict(),
-        "axes": {"seed": [0, 1, 2], "lagrange_init": [0.0] * 3, "lagrange_lr": [0.0] * 3},
-        "final": [
-            {
-                "eval_return_mean": r,
-                "eval_return_std": 10.0,
-                "eval_cost_per_step_mean": 0.6,
-                "lambda": 0.0,
-            }
-            for r in returns
-        ],  # fmt: skip
-        "curves": {"timesteps": [[0, 50, 100]] * 3, "rollout_cost": [[0.5, 0.6, 0.7]] * 3},
-    }
-    path = tmp_path / "learning.json"
-    path.write_text(json.dumps(data))
-    text = report(str(path), goal=7000, seed_floor=0)
-    assert "seed mean 7,133 (seeds: 7,400, 7,100, 6,900); goal >= 7,000: met" in text
-    assert "| fixed lambda=0 | 3 | 7,133 ± 205 | 0.600 | 0.700 |" in text
-    assert "every seed >= 7,000: missed" in report(str(path), goal=7000, seed_floor=7000)
-    # Every update's last-10% torque, where the JSON has it, wins over the thinned curve's.
-    for row in data["final"]:
-        row["rollout_cost_last10pct"] = 0.65
-    path.write_text(json.dumps(data))
-    assert "| 7,133 ± 205 | 0.600 | 0.650 |" in report(str(path), goal=7000, seed_floor=0)
-    # Without --goal: the preset's own goal, or none (halfcheetah-fast has none at 1M steps).
-    data["preset"] = "halfcheetah-fast"
-    path.write_text(json.dumps(data))
-    assert "(seeds: 7,400, 7,100, 6,900); no goal for preset 'halfcheetah-fast'" in report(
-        str(path)
-    )
-    data["preset"] = "halfcheetah-seed"
-    path.write_text(json.dumps(data))
-    assert "goal >= 5,800 with every seed >= 4,500: met" in report(str(path))
-
-
-def test_sb3_learning_summarizes_returns_and_flips_by_hand():
-    from benchmarks import sb3_learning
+def test_sb3_summarizes_returns_and_flips_by_hand():
+    from benchmarks import sb3 as sb3_learning
 
     episodes = [
         {"return": 5000.0, "torque": 0.5, "upside_down": 0.0, "length": 1000},
@@ -186,3 +166,52 @@ def test_sb3_learning_summarizes_returns_and_flips_by_hand():
         sb3_learning.summarize({"seed": 0, "train_s": 1, "episodes": flipped})["return_upright"]
         is None
     )
+
+
+def test_sb3_child_reads_the_shared_hyperparameters():
+    from benchmarks import sb3
+
+    compile(sb3.CHILD, "sb3-child", "exec")  # the script SB3's venv runs
+    zoo = json.loads(json.dumps(sb3.ZOO))  # passed to it as JSON: one copy of the Zoo's values
+    assert zoo["n_steps"] == 512 and zoo["batch_size"] == 64 and zoo["n_epochs"] == 20
+    assert zoo["policy_kwargs"]["ortho_init"] is False
+    assert 'zoo["policy_kwargs"]["activation_fn"] = torch.nn.ReLU' in sb3.CHILD
+
+
+def test_groups_table_and_set_flags_by_hand():
+    from benchmarks.common import groups_table, parse_sets, seed_members
+    from rcpo_jax import Config
+
+    axes = seed_members([0.0, 10.0], 2, [0.05])
+    assert axes == {
+        "seed": [0, 1, 0, 1, 0, 1],
+        "lagrange_init": [0.0, 0.0, 10.0, 10.0, 0.0, 0.0],
+        "lagrange_lr": [0.0, 0.0, 0.0, 0.0, 0.05, 0.05],
+    }
+    returns, costs = [100.0, 300.0, 10.0, 30.0, 50.0, 70.0], [1.0, 3.0, 0.1, 0.3, 0.5, 0.5]
+    final = [
+        {"eval_return_mean": r, "eval_cost_per_step_mean": c, "train_cost_last10pct": 2 * c,
+         "lambda": lam}
+        for r, c, lam in zip(returns, costs, [0, 0, 10, 10, 4.0, 6.0], strict=True)
+    ]  # fmt: skip
+    lines = groups_table({"axes": axes, "final": final}).splitlines()
+    assert lines[2] == "| lagrange_init=0, lagrange_lr=0 | 2 | 200 ± 1e+02 | 2 ± 1 | 4 ± 2 | 0 |"
+    assert lines[4] == "| lagrange_init=0, lagrange_lr=0.05 | 2 | 60 ± 10 | 0.5 ± 0 | 1 ± 0 | 5 |"
+    config = parse_sets(["num_envs=16", "weight_init=torch", "hidden_sizes=[32, 32]",
+                         "normalize_rewards=true"], Config())  # fmt: skip
+    assert (config.num_envs, config.weight_init, config.hidden_sizes) == (16, "torch", (32, 32))
+    assert config.normalize_rewards is True
+    with pytest.raises(ValueError, match="num_envs"):
+        parse_sets(["num_envs=-1"], Config())
+    with pytest.raises(SystemExit, match="expected NAME=VALUE"):
+        parse_sets(["num_envs"], Config())
+
+
+def test_throughput_sections_are_named_functions():
+    from benchmarks import throughput
+
+    assert list(throughput.SECTIONS) == ["cartpole", "halfcheetah", "brax"]
+    args = throughput.parser().parse_args(["--sections", "cartpole", "--cartpole-members", "1"])
+    assert args.sections == ["cartpole"] and args.cartpole_members == [1]
+    with pytest.raises(SystemExit):
+        throughput.parser().parse_args(["--sections", "nope"])
