@@ -33,6 +33,7 @@ import argparse
 import glob
 import json
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -42,116 +43,70 @@ import time
 from benchmarks.common import table
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-# Issue 26's fine profile: 11 fixed lambdas around the torque limit's, and the learned rules
+TINY = "--set total_timesteps=2048 --set num_envs=16 --set update_epochs=1 --set num_minibatches=2"
+# Issue 26's fine profile: 11 fixed lambdas about the torque limit's and the learned rules
 # (PID: K_i as RCPO's slower rate, K_p = 10 K_i as the velocity table's PID-Lag, no K_d).
-FINE_LAMBDAS = [f"{0.1 + 0.02 * i:.2f}" for i in range(11)]
-FINE_RULES = ["--rcpo-lr", "0.02", "0.1", "--pid", "0.02", "0.2", "0", "--ppo-lag-lr", "0.02"]
+FINE_LAMBDAS = " ".join(f"{0.1 + 0.02 * i:.2f}" for i in range(11))
+FINE_RULES = "--rcpo-lr 0.02 0.1 --pid 0.02 0.2 0 --ppo-lag-lr 0.02"
+# name: (module and arguments, the --toy ones (None: no toy), seconds it needs at least,
+# share of the budget it may use), in priority order.
+SECTIONS = {
+    # 6 members x 1e7 steps trained at 183k steps/s on an H100 (2026-12-15): 330 s plus
+    # compile and evaluation; a shorter limit leaves nothing (one sweep).
+    "velocity_lag": (
+        "velocity_table --rows PPO-Lag PID-Lag --steps 10000000",
+        f"velocity_table --rows PPO-Lag --seeds 1 --eval-episodes 1 --steps 2048 {TINY}",
+        400, 0.5,
+    ),
+    "velocity_penalized": ("velocity_table --rows PPO RCPO --steps 10000000", None, 400, 0.5),
+    "seed_figure": (
+        "reproduce_halfcheetah --preset halfcheetah-fast",
+        f"reproduce_halfcheetah --preset halfcheetah-fast --seeds 1 --rcpo-lr 0.1 "
+        f"--eval-episodes 1 {TINY}",
+        180, 0.5,
+    ),
+    "throughput": (
+        "throughput",
+        "throughput --sections cartpole halfcheetah --members 1 --envs-per-member 8 --updates 1 "
+        "--repeats 1 --cartpole-updates 2 --cartpole-members 1",
+        120, 0.3,
+    ),
+    "compile_time": (
+        "compile_cache --preset halfcheetah-fast",
+        "compile_cache --preset cartpole-seed --set total_timesteps=4096",
+        60, 0.1,
+    ),
+    # The seed figure's 24 members x 1M steps took 78 s of wall on an H100 (20.7 s compile,
+    # 49.8 s training, 16.7 s evaluation); here 42 members, then 3 PPO-Lag members in a
+    # second program (its own compile): about 200 s predicted.
+    "profile_fine": (
+        f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS} {FINE_RULES}",
+        f"lambda_profile --preset cartpole-seed --lambdas 0.1 0.3 --seeds 1 {FINE_RULES} "
+        f"--eval-episodes 1 {TINY}",
+        240, 0.6,
+    ),
+    "profile": (
+        "lambda_profile --preset halfcheetah-fast --lambdas 0 0.1 0.3 1 3 10 --rcpo-lr 0.02",
+        None, 150, 0.4,
+    ),
+    "learning_fast": (
+        "learning --preset halfcheetah-fast --seeds 3 --steps 5000000 --no-save-policies",
+        None, 180, 1.0,
+    ),
+}  # fmt: skip
 
 
 def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
     """(name, command, seconds it needs at least, share of the budget it may use) by priority."""
-    py = [sys.executable, "-m"]
-    if toy:
-        tiny = ["--set", "total_timesteps=2048", "--set", "num_envs=16", "--set",
-                "update_epochs=1", "--set", "num_minibatches=2"]  # fmt: skip
-        return [
-            (
-                "velocity_lag",
-                py + ["benchmarks.velocity_table", "--rows", "PPO-Lag", "--seeds", "1",
-                      "--eval-episodes", "1", "--steps", "2048", "--out", out, *tiny],
-                30,
-                0.3,
-            ),
-            (
-                "seed_figure",
-                py + ["benchmarks.reproduce_halfcheetah", "--preset", "halfcheetah-fast",
-                      "--seeds", "1", "--rcpo-lr", "0.1", "--eval-episodes", "1", "--out", out,
-                      *tiny],
-                30,
-                0.5,
-            ),
-            (
-                "throughput",
-                py + ["benchmarks.throughput", "--sections", "cartpole", "halfcheetah",
-                      "--members", "1", "--envs-per-member", "8", "--updates", "1",
-                      "--repeats", "1", "--cartpole-updates", "2", "--cartpole-members", "1",
-                      "--out", out],
-                30,
-                0.3,
-            ),
-            (
-                "compile_time",
-                py + ["benchmarks.compile_cache", "--preset", "cartpole-seed",
-                      "--set", "total_timesteps=4096", "--out", out],
-                20,
-                0.2,
-            ),
-            (
-                "profile_fine",
-                py + ["benchmarks.lambda_profile", "--preset", "cartpole-seed", "--lambdas",
-                      "0.1", "0.3", "--seeds", "1", *FINE_RULES, "--eval-episodes", "1",
-                      "--out", out, *tiny],
-                30,
-                0.3,
-            ),
-        ]  # fmt: skip
-    return [
-        (
-            "velocity_lag",
-            py + ["benchmarks.velocity_table", "--rows", "PPO-Lag", "PID-Lag",
-                  "--steps", "10000000", "--out", out],
-            # 6 members x 1e7 steps trained at 183k steps/s on an H100 (2026-12-15): 330 s
-            # plus compile and evaluation; a shorter limit leaves nothing (one sweep).
-            400,
-            0.5,
-        ),
-        (
-            "velocity_penalized",
-            py + ["benchmarks.velocity_table", "--rows", "PPO", "RCPO",
-                  "--steps", "10000000", "--out", out],
-            400,
-            0.5,
-        ),
-        (
-            "seed_figure",
-            py + ["benchmarks.reproduce_halfcheetah", "--preset", "halfcheetah-fast",
-                  "--out", out],
-            180,
-            0.5,
-        ),
-        ("throughput", py + ["benchmarks.throughput", "--out", out], 120, 0.3),
-        (
-            "compile_time",
-            py + ["benchmarks.compile_cache", "--preset", "halfcheetah-fast", "--out", out],
-            60,
-            0.1,
-        ),
-        (
-            "profile_fine",
-            py + ["benchmarks.lambda_profile", "--preset", "halfcheetah-fast", "--lambdas",
-                  *FINE_LAMBDAS, *FINE_RULES, "--out", out],
-            # The seed figure's 24 members x 1M steps took 78 s of wall on an H100 (20.7 s
-            # compile, 49.8 s training, 16.7 s evaluation); 42 members here, then 3 PPO-Lag
-            # members in a second program (its own compile): about 200 s predicted.
-            240,
-            0.6,
-        ),
-        (
-            "profile",
-            py + ["benchmarks.lambda_profile", "--preset", "halfcheetah-fast",
-                  "--lambdas", "0", "0.1", "0.3", "1", "3", "10", "--rcpo-lr", "0.02",
-                  "--out", out],
-            150,
-            0.4,
-        ),
-        (
-            "learning_fast",
-            py + ["benchmarks.learning", "--preset", "halfcheetah-fast", "--seeds", "3",
-                  "--steps", "5000000", "--no-save-policies", "--out", out],
-            180,
-            1.0,
-        ),
-    ]  # fmt: skip
+    chosen = []
+    for name, (full, tiny, minimum, share) in SECTIONS.items():
+        line = tiny if toy else full
+        if line is not None:
+            module, *rest = shlex.split(line)
+            command = [sys.executable, "-m", f"benchmarks.{module}", *rest, "--out", out]
+            # toy sections are CPU tests: any may use what is left of the budget
+            chosen.append((name, command, 20, 1.0) if toy else (name, command, minimum, share))
+    return chosen
 
 
 ARCHIVE = "gpu_suite-results.tar"
