@@ -92,14 +92,14 @@ def test_no_public_name_shadows_a_submodule():
     """Every public name of the package means one thing: no function named like a module."""
     import pkgutil
 
+    import rcpo_jax.evaluation
+    import rcpo_jax.rendering
+
     modules = {m.name for m in pkgutil.iter_modules([str(PACKAGE)])}
     for name in rcpo_jax.__all__:
         value = getattr(rcpo_jax, name)
         if name in modules:
             assert isinstance(value, types.ModuleType), f"rcpo_jax.{name} shadows its module"
-    import rcpo_jax.evaluation
-    import rcpo_jax.rendering
-
     assert isinstance(rcpo_jax.evaluation, types.ModuleType)
     assert isinstance(rcpo_jax.evaluate, types.FunctionType)
     assert isinstance(rcpo_jax.render, types.FunctionType)
