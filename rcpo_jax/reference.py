@@ -1,10 +1,11 @@
 """Trained policies on the reference simulator: MuJoCo's C engine through Gymnasium.
 
 Training runs on MJX with fewer solver iterations than MuJoCo's defaults (see
-`rcpo_jax.envs.halfcheetah`); published numbers (OmniSafe, the seed) come from MuJoCo C.
+`rcpo_jax.envs.locomotion`); published numbers (OmniSafe, the seed) come from MuJoCo C.
 `evaluate(result, simulator="mujoco")` runs the same policies in Gymnasium's env (its
-default solver settings, this env's reward constants), sends the clipped action (what this
-library's env applies and charges), and applies this library's cost function to the same
+default solver settings, this env's reward constants), sends the control this library's env
+applies (`Env.reference_action`: the action clipped to [-1, 1], mapped onto the actuators'
+control ranges where they are not [-1, 1]), and applies this library's cost function to the same
 quantities (`Env.reference_cost`, e.g. the clipped action and `info["x_velocity"]`).
 
 This is host code: one Gymnasium env per (member, episode), stepped in a Python loop, the
@@ -14,6 +15,7 @@ policy one jitted call per step for all of them.
 from __future__ import annotations
 
 import functools
+import warnings
 from typing import Any
 
 import jax
@@ -45,18 +47,40 @@ def reference_spec(config: Config) -> tuple[str, dict]:
     except NotImplementedError:
         raise ValueError(
             f"simulator: 'mujoco' is available for envs with a reference simulator "
-            f"(the halfcheetah family); {config.env!r} has none"
+            f"(the MuJoCo locomotion envs); {config.env!r} has none"
         ) from None
 
 
 def make_reference(config: Config):
     """One Gymnasium env of the config's task on MuJoCo C."""
-    from rcpo_jax.envs.halfcheetah import mujoco_warnings
+    reference_spec(config)  # a clear error for envs without one
+    return make_env_reference(acting.make_env(config))
 
-    env_id, kwargs = reference_spec(config)
+
+def make_env_reference(env: Any):
+    """Gymnasium's env of `env`'s task on MuJoCo C, with its time limit."""
+    from rcpo_jax.envs.locomotion import mujoco_warnings
+
+    env_id, kwargs = env.reference()
     gym = _gymnasium()
-    with mujoco_warnings():
+    with mujoco_warnings(), warnings.catch_warnings():
+        # Safety-Gymnasium's velocity tasks are Gymnasium's v4 classes, on purpose.
+        warnings.filterwarnings("ignore", r"The environment \S+-v4 is out of date")
         return gym.make(env_id, **kwargs)
+
+
+def copy_state(sim: Any, data: Any) -> None:
+    """Put an MJX state into a Gymnasium MuJoCo env (`sim.unwrapped`): the same state.
+
+    Gymnasium's `set_state` sets positions and velocities and runs `mj_forward`; the body
+    positions a step reads before it simulates (Ant's torso `xpos`, Humanoid's `xipos`) are
+    then those of the new positions, whereas an MJX state carries them as the last substep
+    left them. They are copied too, so both simulators start the step from the same numbers.
+    """
+    raw = sim.unwrapped
+    raw.set_state(np.asarray(data.qpos, np.float64), np.asarray(data.qvel, np.float64))
+    raw.data.xpos[:] = np.asarray(data.xpos, np.float64)
+    raw.data.xipos[:] = np.asarray(data.xipos, np.float64)
 
 
 @functools.lru_cache(maxsize=16)
@@ -69,7 +93,11 @@ def _step_fns(config: Config, members: int | None, deterministic: bool):
 
     if members is not None:  # obs [M, E, obs]: each member's params on its own episodes
         act = jax.vmap(act, in_axes=(0, 0, None))
-    return jax.jit(act), jax.jit(jax.vmap(env.reference_cost))
+    return (
+        jax.jit(act),
+        jax.jit(jax.vmap(env.reference_action)),
+        jax.jit(jax.vmap(env.reference_cost)),
+    )
 
 
 def run_episodes(
@@ -86,7 +114,7 @@ def run_episodes(
     `i` of every member starts from Gymnasium's reset with seed `seed + i`.
     """
     config = acting.acting_only(config)
-    act, cost_fn = _step_fns(config, members, bool(deterministic))
+    act, sent_fn, cost_fn = _step_fns(config, members, bool(deterministic))
     rows = 1 if members is None else members
     sims = [make_reference(config) for _ in range(rows * num_episodes)]
     try:
@@ -105,9 +133,10 @@ def run_episodes(
             batch = obs if members is None else obs.reshape(rows, num_episodes, -1)
             action = np.asarray(act(params, jnp.asarray(batch), step_key)).reshape(n, -1)
             action = np.clip(action, -1.0, 1.0)
+            sent = np.asarray(sent_fn(jnp.asarray(action)), np.float64)
             stepped = alive.copy()
             for i in np.flatnonzero(stepped):
-                o, r, terminated, truncated, infos[i] = sims[i].step(action[i])
+                o, r, terminated, truncated, infos[i] = sims[i].step(sent[i])
                 obs[i] = o
                 ret[i] += r
                 length[i] += 1

@@ -110,6 +110,10 @@ class Env:
         """
         raise NotImplementedError(f"{type(self).__name__} has no reference simulator")
 
+    def reference_action(self, action: jax.Array) -> jax.Array:
+        """What the reference simulator is sent for `action`: clipped to [-1, 1] by default."""
+        return jnp.clip(action, -1.0, 1.0)
+
     def reference_cost(self, action: jax.Array, info: dict[str, Any]) -> jax.Array:
         """This env's cost of one reference step, from the action sent and Gymnasium's `info`."""
         raise NotImplementedError(f"{type(self).__name__} has no reference simulator")

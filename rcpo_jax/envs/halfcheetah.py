@@ -7,95 +7,22 @@ solver's iteration counts are lowered for speed (see `solver_iterations`).
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import functools
-import importlib.util
-import io
-import os
-import warnings
 from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
 
-from rcpo_jax.envs.base import Env
-
-
-def model_path() -> str:
-    """Gymnasium's HalfCheetah MJCF file (found without importing Gymnasium's MuJoCo envs,
-    whose rendering module needs packages this library does not)."""
-    spec = importlib.util.find_spec("gymnasium")
-    if spec is None or spec.origin is None:
-        raise ModuleNotFoundError(
-            "env: halfcheetah needs Gymnasium's model file: pip install 'rcpo_jax[mujoco]'"
-        )
-    root = os.path.dirname(spec.origin)
-    return os.path.join(root, "envs", "mujoco", "assets", "half_cheetah.xml")
-
-
-def _mujoco():
-    """(mujoco, mjx), or a one-line error naming the extra to install."""
-    try:
-        import mujoco
-    except ModuleNotFoundError:
-        raise ModuleNotFoundError(
-            "env: halfcheetah needs MuJoCo and MJX: pip install 'rcpo_jax[mujoco]' "
-            "(in a clone of the repository: scripts/setup.sh mujoco)"
-        ) from None
-    with contextlib.redirect_stdout(io.StringIO()):
-        # MJX prints "Failed to import warp" when the optional Warp backend is absent;
-        # this library never uses Warp.
-        from mujoco import mjx
-    return mujoco, mjx
-
-
-@contextlib.contextmanager
-def mujoco_warnings():
-    """MuJoCo C's warnings as Python warnings while the block runs.
-
-    MuJoCo C writes its warnings to stderr and to MUJOCO_LOG.TXT in the working directory;
-    here they become Python warnings instead, and the one about Gymnasium's own file
-    (its deprecated `settotalmass` attribute, which still compiles the model it means) is
-    dropped: it is not the user's to act on.
-    """
-    mujoco, _ = _mujoco()
-    messages: list[str] = []
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(messages.append)
-    try:
-        yield
-    finally:
-        mujoco.set_mju_user_warning(previous)
-        for message in messages:
-            if "settotalmass" not in message:
-                warnings.warn(f"MuJoCo: {message}", stacklevel=3)
-
-
-def compile_model():
-    """Gymnasium's HalfCheetah as an MjModel (MuJoCo's warnings routed to Python's)."""
-    mujoco, _ = _mujoco()
-    with mujoco_warnings():
-        return mujoco.MjModel.from_xml_path(model_path())
-
-
-@functools.lru_cache(maxsize=8)
-def load_model(solver_iterations: int, solver_ls_iterations: int):
-    """(MjModel, mjx.Model) with the given solver iteration counts, put on the device once."""
-    _, mjx = _mujoco()
-    mj_model = compile_model()
-    mj_model.opt.iterations = solver_iterations
-    mj_model.opt.ls_iterations = solver_ls_iterations
-    with jax.ensure_compile_time_eval():  # concrete arrays even when first called in a trace
-        return mj_model, mjx.put_model(mj_model)
+from rcpo_jax.envs.locomotion import Locomotion, velocity_cost
 
 
 @dataclasses.dataclass(frozen=True)
-class HalfCheetah(Env):
+class HalfCheetah(Locomotion):
     """Gymnasium HalfCheetah-v5 dynamics and reward; cost = mean |clipped action| (torque).
 
-    Actions are clipped to [-1, 1] before they are applied, and the control cost and the
-    torque cost are computed from the clipped action (what the motors received).
+    Actions are clipped to [-1, 1] before they are applied (the control range is [-1, 1]),
+    and the control cost and the torque cost are computed from the clipped action (what the
+    motors received).
     """
 
     max_episode_steps: int = 1000
@@ -112,83 +39,14 @@ class HalfCheetah(Env):
     action_size: ClassVar[int] = 6
     discrete: ClassVar[bool] = False
     default_cost_limit: ClassVar[float] = 0.25
-
-    def __post_init__(self) -> None:
-        load_model(self.solver_iterations, self.solver_ls_iterations)  # fail early, load once
-
-    @property
-    def model(self):
-        return load_model(self.solver_iterations, self.solver_ls_iterations)[1]
-
-    @property
-    def dt(self) -> float:
-        mj_model = load_model(self.solver_iterations, self.solver_ls_iterations)[0]
-        return float(mj_model.opt.timestep) * self.frame_skip
-
-    @property
-    def frame_seconds(self) -> float:
-        return self.dt
-
-    def render_state(self, timestep) -> jax.Array:
-        return timestep.env_state.qpos
-
-    def render_frames(self, states, width: int, height: int) -> list:
-        """Frames from MuJoCo C's offscreen renderer (needs MUJOCO_GL=egl or osmesa)."""
-        from PIL import Image
-
-        mujoco, _ = _mujoco()
-        model = compile_model()
-        data = mujoco.MjData(model)
-        camera = mujoco.MjvCamera()
-        camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        camera.trackbodyid = 1
-        camera.distance = 4.0
-        camera.elevation = -15.0
-        try:
-            renderer = mujoco.Renderer(model, height, width)
-        except Exception as err:  # mujoco.FatalError and GL errors from PyOpenGL alike
-            raise RuntimeError(
-                f"render: MuJoCo could not open an OpenGL context ({err}); set MUJOCO_GL=egl "
-                "(GPU) or MUJOCO_GL=osmesa (CPU, Debian's libosmesa6) and try again"
-            ) from None
-        frames = []
-        try:
-            for q in states:
-                data.qpos[:] = q
-                mujoco.mj_forward(model, data)
-                renderer.update_scene(data, camera)
-                frames.append(Image.fromarray(renderer.render()))
-        finally:
-            renderer.close()
-        return frames
-
-    def init(self, key: jax.Array):
-        _, mjx = _mujoco()
-
-        model = self.model
-        pos_key, vel_key = jax.random.split(key)
-        noise = self.reset_noise_scale
-        qpos = model.qpos0 + jax.random.uniform(pos_key, (model.nq,), jnp.float32, -noise, noise)
-        qvel = noise * jax.random.normal(vel_key, (model.nv,), jnp.float32)
-        data = mjx.make_data(model).replace(qpos=qpos, qvel=qvel)
-        return data, self.observe(data)
+    xml_file: ClassVar[str] = "half_cheetah.xml"
+    velocity_noise: ClassVar[str] = "normal"
 
     def observe(self, data) -> jax.Array:
         return jnp.concatenate([data.qpos[1:], data.qvel]).astype(jnp.float32)
 
-    def physics_step(self, data, action: jax.Array):
-        """Apply `action` (already clipped) for `frame_skip` MuJoCo steps."""
-        _, mjx = _mujoco()
-
-        model = self.model
-        data = data.replace(ctrl=action)
-        data, _ = jax.lax.scan(
-            lambda d, _: (mjx.step(model, d), None), data, length=self.frame_skip
-        )
-        return data
-
     def transition(self, env_state, action: jax.Array):
-        action = jnp.clip(action, -1.0, 1.0)
+        action = self.control(action)
         x_before = env_state.qpos[0]
         data = self.physics_step(env_state, action)
         x_velocity = (data.qpos[0] - x_before) / self.dt
@@ -234,7 +92,7 @@ class HalfCheetahVelocity(HalfCheetah):
     default_cost_limit: ClassVar[float] = 0.025
 
     def cost(self, action: jax.Array, x_velocity: jax.Array) -> jax.Array:
-        return (x_velocity > self.velocity_threshold).astype(jnp.float32)
+        return velocity_cost(x_velocity[..., None], self.velocity_threshold, planar=False)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -251,5 +109,5 @@ class HalfCheetahTorqueVelocity(HalfCheetah):
 
     def cost(self, action: jax.Array, x_velocity: jax.Array) -> jax.Array:
         torque = jnp.mean(jnp.abs(action))
-        fast = (x_velocity > self.velocity_threshold).astype(jnp.float32)
+        fast = velocity_cost(x_velocity[..., None], self.velocity_threshold, planar=False)
         return jnp.stack([torque, fast])

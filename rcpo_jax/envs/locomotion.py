@@ -1,0 +1,309 @@
+"""One MJX base for Gymnasium's MuJoCo locomotion envs, and the velocity-constrained task on it.
+
+`Locomotion` loads a model from Gymnasium's own asset XML (the file its envs load, so the
+physics is the one published results ran on), steps it `frame_skip` times, resets with
+noise and maps actions in [-1, 1] onto each actuator's control range. Only the solver's
+iteration counts differ from the XML (MJX runs every iteration of its fixed loops, so they
+are the speed knob; each env states the counts it uses and the parity they measured).
+
+`VelocityTask` adds what Safety-Gymnasium's velocity tasks share: Gymnasium v4's reward
+(forward velocity, healthy reward, control cost), termination when unhealthy, and the cost
+`1` on a step whose velocity exceeds the task's threshold. Each env module then holds only
+what is its own: the XML, its observation, its health check and the position its velocity
+is measured from.
+
+Quantities MuJoCo derives from the state (body positions, centre of mass, cinert, ...) are
+read as MuJoCo leaves them after the last substep (computed from the state that substep
+started from, as Gymnasium reads them), not recomputed from the final positions.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import functools
+import importlib.util
+import io
+import os
+import warnings
+from typing import Any, ClassVar
+
+import jax
+import jax.numpy as jnp
+
+from rcpo_jax.envs.base import Env
+
+
+def asset_path(xml_file: str) -> str:
+    """Gymnasium's MJCF file `xml_file` (found without importing Gymnasium's MuJoCo envs,
+    whose rendering module needs packages this library does not)."""
+    spec = importlib.util.find_spec("gymnasium")
+    if spec is None or spec.origin is None:
+        raise ModuleNotFoundError(
+            f"env: the MuJoCo envs need Gymnasium's model file {xml_file}: "
+            "pip install 'rcpo_jax[mujoco]'"
+        )
+    root = os.path.dirname(spec.origin)
+    return os.path.join(root, "envs", "mujoco", "assets", xml_file)
+
+
+def mujoco_modules():
+    """(mujoco, mjx), or a one-line error naming the extra to install."""
+    try:
+        import mujoco
+    except ModuleNotFoundError:
+        raise ModuleNotFoundError(
+            "env: the MuJoCo envs need MuJoCo and MJX: pip install 'rcpo_jax[mujoco]' "
+            "(in a clone of the repository: scripts/setup.sh mujoco)"
+        ) from None
+    with contextlib.redirect_stdout(io.StringIO()):
+        # MJX prints "Failed to import warp" when the optional Warp backend is absent;
+        # this library never uses Warp.
+        from mujoco import mjx
+    return mujoco, mjx
+
+
+@contextlib.contextmanager
+def mujoco_warnings():
+    """MuJoCo C's warnings as Python warnings while the block runs.
+
+    MuJoCo C writes its warnings to stderr and to MUJOCO_LOG.TXT in the working directory;
+    here they become Python warnings instead, and the one about Gymnasium's own files
+    (their deprecated `settotalmass` attribute, which still compiles the model it means) is
+    dropped: it is not the user's to act on.
+    """
+    mujoco, _ = mujoco_modules()
+    messages: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(messages.append)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
+        for message in messages:
+            if "settotalmass" not in message:
+                warnings.warn(f"MuJoCo: {message}", stacklevel=3)
+
+
+def compile_model(xml_file: str):
+    """Gymnasium's `xml_file` as an MjModel (MuJoCo's warnings routed to Python's)."""
+    mujoco, _ = mujoco_modules()
+    with mujoco_warnings():
+        return mujoco.MjModel.from_xml_path(asset_path(xml_file))
+
+
+@functools.lru_cache(maxsize=32)
+def load_model(xml_file: str, solver_iterations: int, solver_ls_iterations: int):
+    """(MjModel, mjx.Model) with the given solver iteration counts, put on the device once.
+
+    MJX has no PGS solver: a model whose XML asks for it (Gymnasium's humanoid.xml) runs
+    Newton's method instead, and says so in its env's docstring.
+    """
+    mujoco, mjx = mujoco_modules()
+    mj_model = compile_model(xml_file)
+    if mj_model.opt.solver == mujoco.mjtSolver.mjSOL_PGS:
+        mj_model.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
+    mj_model.opt.iterations = solver_iterations
+    mj_model.opt.ls_iterations = solver_ls_iterations
+    with jax.ensure_compile_time_eval():  # concrete arrays even when first called in a trace
+        return mj_model, mjx.put_model(mj_model)
+
+
+def velocity_cost(velocity: jax.Array, threshold: float, planar: bool) -> jax.Array:
+    """Safety-Gymnasium's velocity cost: 1 where the speed exceeds `threshold`, else 0.
+
+    `velocity` is `[..., 1]` (x) or `[..., 2]` (x, y); the speed is the signed x-velocity, or
+    with `planar` the planar speed sqrt(vx^2 + vy^2).
+    """
+    speed = jnp.linalg.norm(velocity[..., :2], axis=-1) if planar else velocity[..., 0]
+    return (speed > threshold).astype(jnp.float32)
+
+
+@dataclasses.dataclass(frozen=True)
+class Locomotion(Env):
+    """A Gymnasium MuJoCo model on MJX: frame skip, reset noise, actions onto control ranges.
+
+    Subclasses name `xml_file`, how the reset draws velocities (`velocity_noise`) and
+    implement `observe(data)`; `reset_forward` runs MuJoCo's forward pass at reset where the
+    observation or the velocity reads derived quantities (Gymnasium's `set_state` does).
+    """
+
+    max_episode_steps: int = 1000
+    frame_skip: int = 5
+    reset_noise_scale: float = 0.1
+    solver_iterations: int = 4
+    solver_ls_iterations: int = 8
+
+    xml_file: ClassVar[str] = ""
+    # Gymnasium's reset: qpos + uniform(-s, s) always; qvel + uniform(-s, s) ("uniform") or
+    # s * standard normal ("normal"), per class.
+    velocity_noise: ClassVar[str] = "uniform"
+    reset_forward: ClassVar[bool] = False
+    # MuJoCo C's tracking camera for rendered episodes.
+    camera_body: ClassVar[int] = 1
+    camera_distance: ClassVar[float] = 4.0
+    camera_elevation: ClassVar[float] = -15.0
+
+    def __post_init__(self) -> None:
+        for name in ("frame_skip", "solver_iterations", "solver_ls_iterations"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{name}: must be a positive integer (got {value!r})")
+        load_model(self.xml_file, self.solver_iterations, self.solver_ls_iterations)  # fail early
+
+    @property
+    def _models(self):
+        return load_model(self.xml_file, self.solver_iterations, self.solver_ls_iterations)
+
+    @property
+    def model(self):
+        """The mjx.Model (device arrays)."""
+        return self._models[1]
+
+    @property
+    def dt(self) -> float:
+        return float(self._models[0].opt.timestep) * self.frame_skip
+
+    @property
+    def frame_seconds(self) -> float:
+        return self.dt
+
+    def control(self, action: jax.Array) -> jax.Array:
+        """`action` clipped to [-1, 1] and mapped linearly onto each actuator's ctrlrange."""
+        ctrl_range = self.model.actuator_ctrlrange
+        center = 0.5 * (ctrl_range[:, 1] + ctrl_range[:, 0])
+        half_width = 0.5 * (ctrl_range[:, 1] - ctrl_range[:, 0])
+        return center + half_width * jnp.clip(action, -1.0, 1.0)
+
+    def reference_action(self, action: jax.Array) -> jax.Array:
+        return self.control(action)
+
+    def init(self, key: jax.Array):
+        _, mjx = mujoco_modules()
+        model = self.model
+        pos_key, vel_key = jax.random.split(key)
+        noise = self.reset_noise_scale
+        qpos = model.qpos0 + jax.random.uniform(pos_key, (model.nq,), jnp.float32, -noise, noise)
+        if self.velocity_noise == "normal":
+            qvel = noise * jax.random.normal(vel_key, (model.nv,), jnp.float32)
+        else:
+            qvel = jax.random.uniform(vel_key, (model.nv,), jnp.float32, -noise, noise)
+        data = mjx.make_data(model).replace(qpos=qpos, qvel=qvel)
+        if self.reset_forward:
+            data = mjx.forward(model, data)
+        return data, self.observe(data)
+
+    def observe(self, data) -> jax.Array:
+        """The observation of an mjx.Data (float32)."""
+        raise NotImplementedError
+
+    def physics_step(self, data, ctrl: jax.Array):
+        """Apply the control `ctrl` for `frame_skip` MuJoCo steps."""
+        _, mjx = mujoco_modules()
+        model = self.model
+        data = data.replace(ctrl=ctrl)
+        data, _ = jax.lax.scan(
+            lambda d, _: (mjx.step(model, d), None), data, length=self.frame_skip
+        )
+        return data
+
+    def render_state(self, timestep) -> jax.Array:
+        return timestep.env_state.qpos
+
+    def render_frames(self, states, width: int, height: int) -> list:
+        """Frames from MuJoCo C's offscreen renderer (needs MUJOCO_GL=egl or osmesa)."""
+        from PIL import Image
+
+        mujoco, _ = mujoco_modules()
+        model = compile_model(self.xml_file)
+        data = mujoco.MjData(model)
+        camera = mujoco.MjvCamera()
+        camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        camera.trackbodyid = self.camera_body
+        camera.distance = self.camera_distance
+        camera.elevation = self.camera_elevation
+        try:
+            renderer = mujoco.Renderer(model, height, width)
+        except Exception as err:  # mujoco.FatalError and GL errors from PyOpenGL alike
+            raise RuntimeError(
+                f"render: MuJoCo could not open an OpenGL context ({err}); set MUJOCO_GL=egl "
+                "(GPU) or MUJOCO_GL=osmesa (CPU, Debian's libosmesa6) and try again"
+            ) from None
+        frames = []
+        try:
+            for q in states:
+                data.qpos[:] = q
+                mujoco.mj_forward(model, data)
+                renderer.update_scene(data, camera)
+                frames.append(Image.fromarray(renderer.render()))
+        finally:
+            renderer.close()
+        return frames
+
+
+@dataclasses.dataclass(frozen=True)
+class VelocityTask(Locomotion):
+    """Safety-Gymnasium's `Safety<Name>Velocity-v1` on MJX: Gymnasium v4's env, velocity cost.
+
+    Reward (v4): `forward_reward_weight * vx + healthy_reward - ctrl_cost_weight * |ctrl|^2`,
+    the healthy reward paid on every step while `terminate_when_unhealthy` (the terminal
+    step too, as v4 does; v5 does not), else only on healthy steps. `ctrl` is the control
+    sent to MuJoCo (the action mapped onto the control ranges). Cost: `1` where the velocity
+    exceeds `velocity_threshold` (the signed x-velocity, or the planar speed where `planar`).
+    Safety-Gymnasium's limit of 25 per 1000-step episode is 0.025 as a per-step average.
+
+    A subclass names `reference_id` (the Gymnasium v4 id), `reference_fields` (this env's
+    fields that are keywords of that class), and implements `observe`, `position` (`[1]` or
+    `[2]`, the point whose displacement over a step is the velocity) and `is_healthy`.
+    """
+
+    forward_reward_weight: float = 1.0
+    ctrl_cost_weight: float = 1e-3
+    healthy_reward: float = 1.0
+    terminate_when_unhealthy: bool = True
+    velocity_threshold: float = 0.0
+
+    default_cost_limit: ClassVar[float] = 0.025
+    planar: ClassVar[bool] = False
+    reference_id: ClassVar[str] = ""
+    reference_fields: ClassVar[tuple[str, ...]] = ()
+
+    def position(self, data) -> jax.Array:
+        """`[1]` (x) or `[2]` (x, y): the point whose velocity the reward and cost read."""
+        raise NotImplementedError
+
+    def is_healthy(self, data) -> jax.Array:
+        """Gymnasium's health check on the state after the step (always healthy by default)."""
+        return jnp.bool_(True)
+
+    def transition(self, env_state, action: jax.Array):
+        ctrl = self.control(action)
+        data = self.physics_step(env_state, ctrl)
+        velocity = (self.position(data) - self.position(env_state)) / self.dt
+        healthy = self.is_healthy(data)
+        paid = jnp.logical_or(healthy, self.terminate_when_unhealthy)
+        reward = (
+            self.forward_reward_weight * velocity[0]
+            + self.healthy_reward * paid.astype(jnp.float32)
+            - self.ctrl_cost_weight * jnp.sum(jnp.square(ctrl))
+        )
+        terminated = jnp.logical_and(self.terminate_when_unhealthy, jnp.logical_not(healthy))
+        cost = velocity_cost(velocity, self.velocity_threshold, self.planar)
+        return data, self.observe(data), reward, cost, terminated
+
+    def reference(self) -> tuple[str, dict[str, Any]]:
+        """Gymnasium's v4 class on MuJoCo C (the XML's own solver), this env's constants."""
+        default = next(f.default for f in dataclasses.fields(self) if f.name == "frame_skip")
+        if self.frame_skip != default:
+            raise ValueError(
+                f"frame_skip: {self.reference_id} steps {default} MuJoCo steps per step; "
+                f"a reference for frame_skip={self.frame_skip} does not exist"
+            )
+        kwargs = {name: getattr(self, name) for name in self.reference_fields}
+        return self.reference_id, {**kwargs, "max_episode_steps": self.max_episode_steps}
+
+    def reference_cost(self, action: jax.Array, info: dict[str, Any]) -> jax.Array:
+        """The velocity cost of Gymnasium's `info["x_velocity"]` (and `"y_velocity"`)."""
+        keys = ("x_velocity", "y_velocity") if self.planar else ("x_velocity",)
+        velocity = jnp.stack([jnp.asarray(info[k], jnp.float32) for k in keys], axis=-1)
+        return velocity_cost(velocity, self.velocity_threshold, self.planar)
