@@ -14,10 +14,27 @@ _REGISTRY: dict[str, Any] = {
     "cartpole": "rcpo_jax.envs.cartpole:CartPole",
     "halfcheetah": "rcpo_jax.envs.halfcheetah:HalfCheetah",
     "halfcheetah_velocity": "rcpo_jax.envs.halfcheetah:HalfCheetahVelocity",
+    # Safety-Gymnasium's velocity suite (Gymnasium v4 on MJX, see envs/locomotion.py):
+    "hopper_velocity": "rcpo_jax.envs.hopper:HopperVelocity",
+    "walker2d_velocity": "rcpo_jax.envs.walker2d:Walker2dVelocity",
+    "swimmer_velocity": "rcpo_jax.envs.swimmer:SwimmerVelocity",
+    "ant_velocity": "rcpo_jax.envs.ant:AntVelocity",
+    "humanoid_velocity": "rcpo_jax.envs.humanoid:HumanoidVelocity",
     # Two constraints at once, for several-constraint runs:
     "cartpole_position_angle": "rcpo_jax.envs.cartpole:CartPolePositionAngle",
     "halfcheetah_torque_velocity": "rcpo_jax.envs.halfcheetah:HalfCheetahTorqueVelocity",
 }
+
+
+# Safety-Gymnasium's six velocity tasks, as registered here.
+VELOCITY_SUITE = (
+    "hopper_velocity",
+    "walker2d_velocity",
+    "swimmer_velocity",
+    "halfcheetah_velocity",
+    "ant_velocity",
+    "humanoid_velocity",
+)
 
 
 def names() -> list[str]:
@@ -69,6 +86,7 @@ def make(name: str, **overrides: Any) -> Env:
 from rcpo_jax.envs.adapters import from_brax, from_gymnax, from_playground  # noqa: E402
 
 __all__ = [
+    "VELOCITY_SUITE",
     "Env",
     "EpisodeStats",
     "Timestep",
