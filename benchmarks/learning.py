@@ -4,6 +4,7 @@
     python -m benchmarks.learning --preset halfcheetah-seed --seeds 3 --figure   # + seed figure
     python -m benchmarks.learning --preset halfcheetah-fast --steps 5000000 --run-dir DIR
     python -m benchmarks.learning ... --seeds 1 --first-seed 2   # seed 2 alone (a later run)
+    python -m benchmarks.learning --preset hopper-velocity-fast --eval-mujoco  # + MuJoCo C
 
 Every member trains for `--steps` environment steps in one vmapped sweep; after training each
 is evaluated on `--eval-episodes` fresh episodes with the deterministic policy (per-episode
@@ -51,6 +52,9 @@ def main() -> None:
     parser.add_argument("--rcpo-lr", type=float, nargs="+", default=[0.05])
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument(
+        "--eval-mujoco", action="store_true", help="also evaluate on MuJoCo C (Gymnasium)"
+    )
     parser.add_argument("--chunk-updates", type=int, default=None)
     parser.add_argument("--no-save-policies", action="store_true")
     parser.add_argument("--run-dir", default=None, help="checkpoint (and resume) the sweep here")
@@ -70,6 +74,7 @@ def main() -> None:
         chunk_updates=args.chunk_updates,
         save_policies=not args.no_save_policies,
         run_dir=args.run_dir,
+        eval_mujoco=args.eval_mujoco,
     )
     if args.figure:
         kind = "cartpole" if config.env.startswith("cartpole") else "halfcheetah"

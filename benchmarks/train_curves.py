@@ -53,13 +53,15 @@ def run(
     chunk_updates: int | None = None,
     save_policies: bool = False,
     run_dir: str | None = None,
+    eval_mujoco: bool = False,
 ) -> tuple[str, dict]:
     """Train the sweep, evaluate every member, write JSON; returns (path, payload).
 
     With `save_policies` the trained sweep is also saved (`rcpo_jax.load(dir, member=i)`)
     in a directory beside the JSON, for later evaluation, rendering and analysis. With
     `run_dir` the sweep checkpoints there after every chunk and a later call with the same
-    arguments resumes it (its timing then covers only the resumed part: no steps/s).
+    arguments resumes it (its timing then covers only the resumed part: no steps/s). With
+    `eval_mujoco` every member is also evaluated on MuJoCo C (`eval_mujoco_*` keys).
     """
     resumed = run_dir is not None and holds_run(run_dir)
     start = time.perf_counter()
@@ -78,6 +80,9 @@ def run(
         start = time.perf_counter()
         evals = rcpo_jax.evaluate(result, num_episodes=eval_episodes)
         eval_s = time.perf_counter() - start
+    mujoco_evals = [{}] * result.num_members
+    if eval_episodes and eval_mujoco:
+        mujoco_evals = rcpo_jax.evaluate(result, num_episodes=eval_episodes, simulator="mujoco")
     rows = []
     for i in range(result.num_members):
         m = result.member(i).metrics
@@ -93,6 +98,7 @@ def run(
                 ),
                 "lambda": float(m["lagrange_multiplier"][-1]),
                 **{f"eval_{k}": v for k, v in evals[i].items() if k != "episodes"},
+                **{f"eval_mujoco_{k}": v for k, v in mujoco_evals[i].items() if k != "episodes"},
             }
         )
     steps = result.num_members * config.num_updates * config.batch_size

@@ -85,6 +85,40 @@ PRESETS["halfcheetah-velocity-fast"] = {
     "cost_limit": 0.025,
 }
 
+# OmniSafe's on-policy settings for its Safety-Gymnasium velocity benchmark at 1M steps
+# (PKU-Alignment/omnisafe, benchmarks/on-policy: steps_per_epoch 20000, batch_size 64,
+# gamma 0.99, lam 0.95, clip 0.2, entropy_coef 0, max_grad_norm 40, obs_normalize True,
+# reward_normalize False, actor and critic [64, 64] tanh at lr 3e-4 with linear decay, initial
+# std 0.5 (std_range [0.5, 0.1])). Its 20,000-step rollout comes here from 32 envs x 640 steps
+# (20,480 = 320 minibatches of 64). OmniSafe's PPO runs up to 40 epochs and stops each update
+# early once the KL passes 0.02; this library has no KL stop, so the 10 epochs OmniSafe's
+# benchmark gives its other algorithms (update_iters 10) stand in. Not tuned. Plain PPO as
+# given (lagrange_lr 0, lambda 0: the reward-only run, cost measured); RCPO with
+# lagrange_lr > 0. The limit is Safety-Gymnasium's 25 per 1000 steps.
+_VELOCITY_OMNISAFE = dict(
+    total_timesteps=1_000_000,
+    num_envs=32,
+    num_steps=640,
+    update_epochs=10,
+    num_minibatches=320,
+    hidden_sizes=(64, 64),
+    activation="tanh",
+    anneal_lr=True,
+    normalize_observations=True,
+    normalize_rewards=False,
+    actor_lr=3e-4,
+    critic_lr=3e-4,
+    clip_eps=0.2,
+    gamma=0.99,
+    gae_lambda=0.95,
+    ent_coef=0.0,
+    max_grad_norm=40.0,
+    log_std_init=-0.6931,  # log 0.5
+    cost_limit=0.025,
+)
+_VELOCITY_ENVS = ("hopper", "walker2d", "swimmer", "ant", "humanoid")
+for _name in _VELOCITY_ENVS:
+    PRESETS[f"{_name}-velocity-fast"] = {**_VELOCITY_OMNISAFE, "env": f"{_name}_velocity"}
 
 # What the command line starts from when `--env` is given without `--preset` (Config's own
 # defaults are CartPole's; an env missing here starts from them).
@@ -92,6 +126,10 @@ ENV_DEFAULTS: dict[str, str] = {
     "cartpole": "cartpole",
     "halfcheetah": "halfcheetah-fast",
     "halfcheetah_velocity": "halfcheetah-velocity-fast",
+    **{
+        f"{n}_velocity": f"{n}-velocity-fast"
+        for n in ("hopper", "walker2d", "swimmer", "ant", "humanoid")
+    },
 }
 
 
