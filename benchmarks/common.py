@@ -162,13 +162,15 @@ def train_and_record(
     save_policies: bool = False,
     run_dir: str | None = None,
     max_points: int = 200,
+    eval_mujoco: bool = False,
 ) -> str:
     """Train the sweep, evaluate every member, write JSON (curves thinned to `max_points`)
     and the figure beside it (`Result.plot`); returns the JSON's path.
 
     With `save_policies` the sweep is saved beside the JSON (`rcpo_jax.load(dir, member=i)`);
     with `run_dir` it checkpoints there after every chunk and the same call resumes it (its
-    steps/s then covers the resumed part only).
+    steps/s then covers the resumed part only). With `eval_mujoco` every member is also
+    evaluated on MuJoCo C (`eval_mujoco_*` keys).
     """
     import rcpo_jax
     from rcpo_jax.lambda_profile import last_tenth_mean
@@ -182,6 +184,9 @@ def train_and_record(
     start = time.perf_counter()
     evals = rcpo_jax.evaluate(result, num_episodes=eval_episodes) if eval_episodes else None
     eval_s = time.perf_counter() - start
+    mujoco = [{}] * result.num_members
+    if eval_episodes and eval_mujoco:
+        mujoco = rcpo_jax.evaluate(result, num_episodes=eval_episodes, simulator="mujoco")
     m = result.metrics
     last10 = last_tenth_mean(m["constraint"])
     rows = []
@@ -194,6 +199,7 @@ def train_and_record(
                 "train_cost_last10pct": float(last10[i]),
                 "lambda": float(m["lagrange_multiplier"][i, -1]),
                 **{f"eval_{k}": v for k, v in (evals[i] if evals else {}).items()},
+                **{f"eval_mujoco_{k}": v for k, v in mujoco[i].items()},
             }
         )
     trained = result.num_members * (result.trained_updates or 0) * config.batch_size

@@ -5,6 +5,7 @@
     python -m benchmarks.learning --preset halfcheetah-fast --steps 5000000 --run-dir DIR
     python -m benchmarks.learning ... --seeds 1 --first-seed 2   # seed 2 alone (a later run)
     python -m benchmarks.learning --table benchmarks/results/<file>.json   # its markdown table
+    python -m benchmarks.learning --preset hopper-velocity-fast --eval-mujoco  # + MuJoCo C
 
 Every member trains for `--steps` environment steps in one vmapped sweep, then is evaluated
 on `--eval-episodes` fresh episodes with the deterministic policy. With `--figure` the same
@@ -38,6 +39,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=None, help="env steps per member")
     parser.add_argument("--figure", action="store_true", help="add the seed figure's members")
     parser.add_argument("--figure-seeds", type=int, default=1)
+    parser.add_argument(
+        "--eval-mujoco", action="store_true", help="also evaluate on MuJoCo C (Gymnasium)"
+    )
     parser.add_argument("--no-save-policies", action="store_true")
     parser.add_argument("--run-dir", default=None, help="checkpoint (and resume) the sweep here")
     args, config = parse_run(parser)
@@ -50,6 +54,7 @@ def main() -> None:
         members(args.seeds, args.figure, args.figure_seeds, args.rcpo_lr, args.first_seed),
         eval_episodes=args.eval_episodes, out=args.out, chunk_updates=args.chunk_updates,
         save_policies=not args.no_save_policies, run_dir=args.run_dir,
+        eval_mujoco=args.eval_mujoco,
     )  # fmt: skip
 
 

@@ -157,7 +157,7 @@ class _StateEnv(Env):
         except Exception as err:  # GL errors come in many types
             raise RuntimeError(
                 f"render: the wrapped env could not render ({type(err).__name__}: {err}); "
-                "MuJoCo's renderer needs MUJOCO_GL=egl (GPU) or MUJOCO_GL=osmesa (CPU)"
+                "without a display, MuJoCo's renderer needs MUJOCO_GL=egl"
             ) from None
         return [Image.fromarray(np.asarray(image)) for image in images]
 
