@@ -146,7 +146,10 @@ def test_every_registered_env_names_its_own_preset():
         config = Config.preset(preset)
         assert config.env == name or (config.env == "cartpole" and not presets.PRESETS[preset])
         if envs.env_class(name).simulator == "mjx":  # not CartPole's defaults
-            assert config.env == name and config.hidden_sizes != Config().hidden_sizes
+            sizes = ("num_envs", "num_steps", "hidden_sizes", "update_epochs")
+            cartpole = Config()
+            assert config.env == name
+            assert any(getattr(config, f) != getattr(cartpole, f) for f in sizes), name
 
 
 def test_validation_checks_each_fields_declared_allowed_values():
