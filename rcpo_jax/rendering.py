@@ -3,7 +3,7 @@
 The episode is simulated in JAX by the same unroll as training and evaluation; the env's
 `render_state` picks what each frame needs and `render_frames` draws them (PIL for
 CartPole; MuJoCo's offscreen renderer for HalfCheetah, which needs an OpenGL context without
-a display: `MUJOCO_GL=egl`, on a GPU machine and on a CPU one alike, where osmesa failed).
+a display: `MUJOCO_GL=egl`, which worked on a CPU machine where osmesa failed).
 The output is a GIF.
 """
 
