@@ -228,7 +228,7 @@ class Locomotion(Env):
         except Exception as err:  # mujoco.FatalError and GL errors from PyOpenGL alike
             raise RuntimeError(
                 f"render: MuJoCo could not open an OpenGL context ({err}); set MUJOCO_GL=egl "
-                "(it worked on GPU and CPU machines alike, where osmesa failed) and try again"
+                "(it worked on a CPU machine where osmesa failed) and try again"
             ) from None
         frames = []
         try:
