@@ -5,6 +5,7 @@ cache is turned on by the first `train` or `sweep` (see `enable_compilation_cach
 """
 
 from rcpo_jax import envs
+from rcpo_jax.algorithms import ALGORITHMS
 from rcpo_jax.compiling import enable_compilation_cache
 from rcpo_jax.config import Config, HyperParams
 from rcpo_jax.evaluation import evaluate, make_policy
@@ -20,6 +21,7 @@ from rcpo_jax.runner import DivergenceError, RunOptions, grid, sweep, train
 __version__ = "0.1.0"
 
 __all__ = [
+    "ALGORITHMS",
     "Config",
     "DivergenceError",
     "HyperParams",

@@ -19,6 +19,7 @@ import numpy as np
 
 from rcpo_jax import envs, presets, rundir
 from rcpo_jax.acting import make_env
+from rcpo_jax.algorithms import ALGORITHMS
 from rcpo_jax.config import (
     Config,
     field_help,
@@ -47,6 +48,14 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
         help="start from a named preset (default: the --env's own, "
         + ", ".join(f"{e}: {p}" for e, p in presets.ENV_DEFAULTS.items())
         + "; other envs: Config's defaults)",
+    )
+    parser.add_argument(
+        "--algo",
+        default=None,
+        choices=list(ALGORITHMS),
+        metavar="NAME",
+        help="an algorithm by OmniSafe's name, its fields applied over the preset (flags given "
+        f"beside it win): one of {', '.join(ALGORITHMS)}",
     )
     group = parser.add_argument_group("config fields (static fields shape the program)")
     defaults = Config()
@@ -79,7 +88,8 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(args: argparse.Namespace, saved: dict[str, Any] | None = None) -> Config:
-    """The Config the flags describe: preset (or defaults) with the given fields replaced.
+    """The Config the flags describe: preset (or defaults), then `--algo`'s fields, then the
+    fields given as flags.
 
     Without `--preset`, `--env` starts from that env's preset in `presets.ENV_DEFAULTS`
     (HalfCheetah's large-batch settings, not CartPole's defaults), and says so on stderr.
@@ -93,10 +103,13 @@ def config_from_args(args: argparse.Namespace, saved: dict[str, Any] | None = No
             preset = presets.ENV_DEFAULTS[args.env]
             if preset != args.env:
                 note = f"--env {args.env}: starting from preset {preset}"
-                if not Config.preset(preset).lagrange_lr and args.lagrange_lr is None:
+                unset = args.lagrange_lr is None and args.algo is None
+                if not Config.preset(preset).lagrange_lr and unset:
                     note += " (lagrange_lr 0: lambda stays fixed; pass --lagrange-lr for RCPO)"
                 print(note, file=sys.stderr)
         base = Config.preset(preset) if preset else Config()
+    if args.algo is not None:
+        base = base.replace(**ALGORITHMS[args.algo])
     return base.replace(**_given_fields(args))
 
 

@@ -15,10 +15,15 @@ from flax import struct
 
 from rcpo_jax import presets
 from rcpo_jax.envs import env_class
+from rcpo_jax.envs.transforms import TRANSFORMS as ENV_TRANSFORMS
 from rcpo_jax.lagrange import ESTIMATES as CONSTRAINT_ESTIMATES
 
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
 ADVANTAGES = ("penalized", "cost_critic")
+# The policy update rule (rcpo_jax.updates dispatches on it); the first-order constrained
+# rules read a cost critic's advantage, so they need advantage='cost_critic'.
+POLICY_UPDATES = ("ppo", "focops", "cup", "p3o")
+COST_ADVANTAGE_UPDATES = ("focops", "cup", "p3o")
 WEIGHT_INITS = ("orthogonal", "torch")
 
 
@@ -84,9 +89,25 @@ class Config:
     )
     normalize_penalty: bool = _static(
         False,
-        "divide the policy's advantage by 1 + sum_i lambda_i (OmniSafe's PPO-Lag); PPO's "
-        "per-minibatch advantage normalisation cancels a common factor, so this changes "
-        "updates only through the 1e-8 of that normalisation",
+        "divide by 1 + sum_i lambda_i: with advantage='cost_critic' the policy's advantage "
+        "A_r - lambda.A_c (OmniSafe's PPO-Lag; PPO's per-minibatch normalisation cancels the "
+        "factor but for its 1e-8); with 'penalized' the reward r - lambda.c inside GAE, so the "
+        "critic's target keeps the reward's scale as lambda grows (RCPO on a binary cost)",
+    )
+    policy_update: str = _static(
+        "ppo",
+        f"the policy update rule, one of {POLICY_UPDATES}: 'ppo' = PPO's clipped epochs on the "
+        "advantage; 'focops' = FOCOPS's KL-regularised first-order loss (Zhang et al. 2020); "
+        "'cup' = CUP's two steps, PPO on A_r then a projection on lambda.A_c (Yang et al. "
+        "2022); 'p3o' = P3O's clipped objective plus an exact penalty on the cost surrogate "
+        "(Zhang et al. 2022); focops/cup/p3o need advantage='cost_critic'",
+    )
+    env_transform: str = _static(
+        "none",
+        f"a transform of the env, one of {ENV_TRANSFORMS}: 'saute' = Saute RL's safety-budget "
+        "state in the observation and reward saute_unsafe_reward once the budget is spent "
+        "(Sootla et al. 2022); 'early_terminated' = the episode ends when its cost sum exceeds "
+        "the budget (Sun et al. 2021); the budget is cost_limit * the env's max_episode_steps",
     )
     pid_d_delay: int = _static(
         10,
@@ -135,6 +156,19 @@ class Config:
     vf_coef: float = _traced(0.5, "value loss coefficient (>= 0)")
     max_grad_norm: float = _traced(0.5, "global gradient-norm clip over actor and critic (> 0)")
     log_std_init: float = _traced(0.0, "initial log standard deviation of the Gaussian policy")
+    focops_lam: float = _traced(
+        1.5, "FOCOPS temperature lambda (> 0): the advantage term is weighted 1 / focops_lam"
+    )
+    focops_eta: float = _traced(
+        0.02, "FOCOPS: a sample whose KL(new || old) exceeds eta leaves the loss (> 0)"
+    )
+    p3o_kappa: float = _traced(20.0, "P3O penalty factor kappa on the cost surrogate (>= 0)")
+    saute_gamma: float = _traced(
+        0.999, "Saute: discount of the safety budget state, in (0, 1] (OmniSafe saute_gamma)"
+    )
+    saute_unsafe_reward: float = _traced(
+        -1.0, "Saute: the reward once the budget is spent (OmniSafe unsafe_reward)"
+    )
 
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):
@@ -163,8 +197,15 @@ class Config:
         return -(-self.total_timesteps // self.batch_size)
 
     def static_only(self) -> Config:
-        """This config with every traced field at its default: a key for compiled programs."""
-        return Config(**{name: getattr(self, name) for name in static_field_names()})
+        """This config with every traced field at its default: a key for compiled programs.
+
+        An env transform's budget must be positive, which the env's default limit need not
+        be (CartPole's is -2): a placeholder of 1 stands in for the traced limit there.
+        """
+        fields = {name: getattr(self, name) for name in static_field_names()}
+        if self.env_transform != "none":
+            fields["cost_limit"] = 1.0
+        return Config(**fields)
 
     def static_key(self) -> tuple:
         """The static fields as a hashable key: two configs with the same key share a program."""
@@ -255,6 +296,11 @@ class HyperParams:
     vf_coef: Any
     max_grad_norm: Any
     log_std_init: Any
+    focops_lam: Any
+    focops_eta: Any
+    p3o_kappa: Any
+    saute_gamma: Any
+    saute_unsafe_reward: Any
 
 
 def field_names() -> list[str]:
@@ -390,6 +436,15 @@ def _validate(config: Config) -> None:
         _fail("weight_init", f"one of {WEIGHT_INITS}", config.weight_init)
     if config.advantage not in ADVANTAGES:
         _fail("advantage", f"one of {ADVANTAGES}", config.advantage)
+    if config.policy_update not in POLICY_UPDATES:
+        _fail("policy_update", f"one of {POLICY_UPDATES}", config.policy_update)
+    if config.policy_update in COST_ADVANTAGE_UPDATES and config.advantage != "cost_critic":
+        raise ValueError(
+            f"advantage: policy_update={config.policy_update!r} reads a cost critic's advantage, "
+            f"so advantage must be 'cost_critic' (got {config.advantage!r})"
+        )
+    if config.env_transform not in ENV_TRANSFORMS:
+        _fail("env_transform", f"one of {ENV_TRANSFORMS}", config.env_transform)
     if config.constraint_estimate not in CONSTRAINT_ESTIMATES:
         _fail("constraint_estimate", f"one of {CONSTRAINT_ESTIMATES}", config.constraint_estimate)
     for name in ("anneal_lr", "normalize_observations", "normalize_rewards", "normalize_penalty"):
@@ -413,9 +468,21 @@ def _validate(config: Config) -> None:
     if not _is_int(config.pid_d_delay) or config.pid_d_delay < 1:
         _fail("pid_d_delay", "a positive integer", config.pid_d_delay)
     _check_real(config, "gamma", 0.0, 1.0, "in (0, 1]", open_low=True)
+    if config.policy_update == "cup" and config.gamma == 1.0:
+        _fail("gamma", "< 1 with policy_update='cup' (its step scales by 1 / (1 - gamma))", 1.0)
     _check_real(config, "gae_lambda", 0.0, 1.0, "in [0, 1]")
     _check_real(config, "clip_eps", 0.0, inf, "> 0", open_low=True)
     _check_real(config, "ent_coef", 0.0, inf, ">= 0")
     _check_real(config, "vf_coef", 0.0, inf, ">= 0")
     _check_real(config, "max_grad_norm", 0.0, inf, "> 0", open_low=True)
     _check_real(config, "log_std_init", -inf, inf, "finite")
+    _check_real(config, "focops_lam", 0.0, inf, "> 0", open_low=True)
+    _check_real(config, "focops_eta", 0.0, inf, "> 0", open_low=True)
+    _check_real(config, "p3o_kappa", 0.0, inf, ">= 0")
+    _check_real(config, "saute_gamma", 0.0, 1.0, "in (0, 1]", open_low=True)
+    _check_real(config, "saute_unsafe_reward", -inf, inf, "finite")
+    if config.env_transform != "none" and not np.all(np.asarray(config.effective_cost_limit) > 0):
+        raise ValueError(
+            f"cost_limit: env_transform={config.env_transform!r} spends a budget of cost_limit "
+            f"per step, so it must be > 0 (got {config.effective_cost_limit!r})"
+        )

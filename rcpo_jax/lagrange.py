@@ -1,10 +1,10 @@
 """The Lagrange multiplier: its state, the constraint estimate C, the update rule and the penalty.
 
-The training program calls five functions and knows nothing else about the multiplier:
+The training program calls six functions and knows nothing else about the multiplier:
 `init(hp, d_delay)` for the first state, `penalty(state, cost)` for the `lambda . c` inside
-GAE, `policy_advantage(...)` for PPO-Lag's `A_r - lambda . A_c`, `update(state, samples, hp,
-estimate)` once per rollout, and `value(state)` for the metrics. Every quantity is per
-constraint: a scalar with one constraint, `[num_costs]` with several.
+GAE, `policy_advantage(...)` for PPO-Lag's `A_r - lambda . A_c`, `estimate(samples, kind)`
+and `update(state, estimate, hp)` once per rollout, and `value(state)` for the metrics.
+Every quantity is per constraint: a scalar with one constraint, `[num_costs]` with several.
 
 The rule is the PID Lagrangian (Stooke, Achiam and Abbeel, ICML 2020), of which RCPO's
 projected ascent is the integral-only case. Per update, with the estimate C_k and
@@ -85,8 +85,12 @@ def value(state: LagrangeState) -> jax.Array:
 
 def penalty(state: LagrangeState, cost: jax.Array) -> jax.Array:
     """`sum_i lambda_i c_i` over the constraint axis (`lambda * c` with one constraint)."""
-    lam = value(state)
-    return lam * cost if lam.ndim == 0 else jnp.sum(lam * cost, axis=-1)
+    return weighted(value(state), cost)
+
+
+def weighted(multiplier: jax.Array, cost: jax.Array) -> jax.Array:
+    """`sum_i multiplier_i cost_i` over the constraint axis (a product with one constraint)."""
+    return multiplier * cost if multiplier.ndim == 0 else jnp.sum(multiplier * cost, axis=-1)
 
 
 def policy_advantage(
@@ -95,16 +99,25 @@ def policy_advantage(
     cost_advantage: jax.Array | None = None,
     normalize: bool = False,
 ) -> jax.Array:
-    """The advantage the policy climbs.
-
-    Without `cost_advantage` (RCPO) `advantage` already comes from the penalized reward;
-    with one (PPO-Lag) it is `A_r - sum_i lambda_i A_c,i` (`cost_advantage` `[T, B]` or
-    `[T, B, num_costs]`). `normalize` divides by `1 + sum_i lambda_i`, OmniSafe's scaling.
+    """The advantage the policy climbs: `A_r - sum_i lambda_i A_c,i` (PPO-Lag's; `cost_advantage`
+    `[T, B]` or `[T, B, num_costs]`), or RCPO's penalized reward `r - sum_i lambda_i c_i` given
+    the reward and the cost. `normalize` divides by `1 + sum_i lambda_i`, OmniSafe's scaling.
     """
+    return combine_advantages(value(state), advantage, cost_advantage, normalize)
+
+
+def combine_advantages(
+    multiplier: jax.Array,
+    advantage: jax.Array,
+    cost_advantage: jax.Array | None = None,
+    normalize: bool = False,
+) -> jax.Array:
+    """`A - sum_i lambda_i A_c,i` (just `A` without `cost_advantage`), over `1 + sum_i lambda_i`
+    when `normalize`: `policy_advantage` for a given multiplier."""
     if cost_advantage is not None:
-        advantage = advantage - penalty(state, cost_advantage)
+        advantage = advantage - weighted(multiplier, cost_advantage)
     if normalize:
-        advantage = advantage / (1.0 + jnp.sum(value(state)))
+        advantage = advantage / (1.0 + jnp.sum(multiplier))
     return advantage
 
 
@@ -172,9 +185,11 @@ def pid_step(state: LagrangeState, constraint: jax.Array, has_estimate: jax.Arra
     return jax.tree.map(lambda new, old: jnp.where(has_estimate, new, old), stepped, state)
 
 
-def update(
-    state: LagrangeState, samples: CostSamples, hp, kind: str
-) -> tuple[LagrangeState, Estimate]:
-    """One multiplier update from a rollout's costs; returns the new state and the estimate."""
-    est = estimate(samples, kind)
-    return pid_step(state, est.constraint, est.has_estimate, hp), est
+def update(state: LagrangeState, est: Estimate, hp) -> LagrangeState:
+    """One multiplier update from a rollout's constraint estimate (`estimate(samples, kind)`)."""
+    return pid_step(state, est.constraint, est.has_estimate, hp)
+
+
+def excess(est: Estimate, cost_limit: jax.Array) -> jax.Array:
+    """`C - alpha` of a rollout's estimate, 0 when it has none (what P3O's penalty reads)."""
+    return jnp.where(est.has_estimate, est.constraint - cost_limit, 0.0)

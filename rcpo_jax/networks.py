@@ -126,3 +126,25 @@ def entropy(dist, discrete: bool) -> jax.Array:
     mean, log_std = dist
     per_dim = 0.5 + 0.5 * math.log(2 * math.pi) + log_std
     return jnp.broadcast_to(jnp.sum(per_dim), mean.shape[:-1])
+
+
+def kl_divergence(p, q, discrete: bool) -> jax.Array:
+    """`KL(p || q)` per sample between two policy outputs (summed over a Gaussian's dims).
+
+    A Gaussian's log-std may be shared `[A]` or per sample `[..., A]`.
+    """
+    if discrete:
+        logp, logq = jax.nn.log_softmax(p), jax.nn.log_softmax(q)
+        return jnp.sum(jnp.exp(logp) * (logp - logq), axis=-1)
+    (mean_p, log_std_p), (mean_q, log_std_q) = p, q
+    var_ratio = jnp.exp(2.0 * (log_std_p - log_std_q))
+    shift = (mean_p - mean_q) * jnp.exp(-log_std_q)
+    return jnp.sum(log_std_q - log_std_p + 0.5 * (var_ratio + shift**2) - 0.5, axis=-1)
+
+
+def per_sample(dist, discrete: bool):
+    """A policy output with a Gaussian's shared log-std broadcast to one row per sample."""
+    if discrete:
+        return dist
+    mean, log_std = dist
+    return mean, jnp.broadcast_to(log_std, mean.shape)

@@ -27,6 +27,10 @@ class Batch:
     advantage: jax.Array  # the policy's (penalized, or A_r - lambda.A_c with a cost critic)
     returns: jax.Array  # the critic's targets
     cost_returns: jax.Array | None = None  # the cost critic's targets, `[..., num_costs]`
+    # With a cost critic, its two advantages apart (the constrained update rules read them):
+    reward_advantage: jax.Array | None = None
+    cost_advantage: jax.Array | None = None  # `[..., num_costs]` with several constraints
+    old_dist: Any = None  # the acting policy's output per sample, where a rule needs it
 
 
 @struct.dataclass
@@ -93,17 +97,36 @@ def policy_loss(
     discrete: bool,
 ) -> tuple[jax.Array, tuple[jax.Array, ...]]:
     """Clipped surrogate minus the entropy bonus on a minibatch `[N]` (advantages normalised)."""
-    log_prob = networks.log_prob(dist, batch.action, discrete)
-    log_ratio = log_prob - batch.log_prob
+    return clipped_loss(dist, batch, normalize(batch.advantage), clip_eps, ent_coef, discrete)
+
+
+def normalize(x: jax.Array) -> jax.Array:
+    """`(x - mean) / (std + 1e-8)` over the leading axis (per trailing entry)."""
+    return (x - x.mean(axis=0)) / (x.std(axis=0) + 1e-8)
+
+
+def clipped_loss(
+    dist: Any,
+    batch: Batch,
+    advantage: jax.Array,
+    clip_eps: jax.Array,
+    ent_coef: jax.Array,
+    discrete: bool,
+) -> tuple[jax.Array, tuple[jax.Array, ...]]:
+    """PPO's clipped surrogate of `advantage` `[N]` as given, minus the entropy bonus."""
+    log_ratio = networks.log_prob(dist, batch.action, discrete) - batch.log_prob
     ratio = jnp.exp(log_ratio)
-    adv = batch.advantage
-    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    adv = advantage
     surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps) * adv)
     pg_loss = -surrogate.mean()
     entropy = networks.entropy(dist, discrete).mean()
-    approx_kl = ((ratio - 1.0) - log_ratio).mean()
-    clip_fraction = (jnp.abs(ratio - 1.0) > clip_eps).mean()
-    return pg_loss - ent_coef * entropy, (pg_loss, entropy, approx_kl, clip_fraction)
+    return pg_loss - ent_coef * entropy, (pg_loss, entropy, *ratio_stats(log_ratio, clip_eps))
+
+
+def ratio_stats(log_ratio: jax.Array, clip_eps: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Approximate KL `E[(r - 1) - log r]` and the fraction of ratios outside the clip range."""
+    ratio = jnp.exp(log_ratio)
+    return ((ratio - 1.0) - log_ratio).mean(), (jnp.abs(ratio - 1.0) > clip_eps).mean()
 
 
 def value_loss(values: jax.Array, returns: jax.Array) -> jax.Array:
@@ -148,8 +171,9 @@ def make_update(
     num_minibatches: int,
     cost_critic_apply: Callable | None = None,
     cost_critic_tx: optax.GradientTransformation | None = None,
+    actor_loss: Callable | None = None,
 ) -> Callable:
-    """Build `update(learner, batch, key, clip_eps, ent_coef, vf_coef, max_grad_norm)`.
+    """Build `update(learner, batch, key, hp, constraint) -> (learner, LossInfo)`.
 
     The returned function runs `update_epochs` epochs of `num_minibatches` minibatches by
     `lax.scan`, clipping the global gradient norm over actor and critic together (as SB3
@@ -157,21 +181,28 @@ def make_update(
     (`cost_critic_apply`) is fitted on the same minibatches to `batch.cost_returns`, its loss
     weighted by `vf_coef` and its gradient clipped on its own, so that it never changes the
     actor's step: with lambda = 0 the policy learns exactly as plain PPO's.
+
+    `actor_loss(dist, minibatch, hp, constraint) -> (loss, (pg_loss, entropy, approx_kl,
+    clip_fraction))` is the policy's loss (default: PPO's clipped surrogate of
+    `batch.advantage`, normalised per minibatch); `hp` is the run's HyperParams and
+    `constraint` what the update knows of the constraint (see `rcpo_jax.updates`).
     """
+    if actor_loss is None:
 
-    def minibatch_step(learner: LearnerState, minibatch: Batch, hp):
-        clip_eps, ent_coef, vf_coef, max_grad_norm = hp
+        def actor_loss(dist, minibatch, hp, constraint):
+            return policy_loss(dist, minibatch, hp.clip_eps, hp.ent_coef, discrete)
 
+    def minibatch_step(learner: LearnerState, minibatch: Batch, hp, constraint):
         def loss_fn(actor_params, critic_params):
             dist = actor_apply(actor_params, minibatch.obs)
-            actor_loss, aux = policy_loss(dist, minibatch, clip_eps, ent_coef, discrete)
+            loss, aux = actor_loss(dist, minibatch, hp, constraint)
             v_loss = value_loss(critic_apply(critic_params, minibatch.obs), minibatch.returns)
-            return actor_loss + vf_coef * v_loss, (aux, v_loss)
+            return loss + hp.vf_coef * v_loss, (aux, v_loss)
 
         grads, (aux, v_loss) = jax.grad(loss_fn, argnums=(0, 1), has_aux=True)(
             learner.actor_params, learner.critic_params
         )
-        (actor_grads, critic_grads), grad_norm = clip_by_global_norm(grads, max_grad_norm)
+        (actor_grads, critic_grads), grad_norm = clip_by_global_norm(grads, hp.max_grad_norm)
         actor_updates, actor_opt_state = actor_tx.update(actor_grads, learner.actor_opt_state)
         critic_updates, critic_opt_state = critic_tx.update(critic_grads, learner.critic_opt_state)
         learner = learner.replace(
@@ -182,7 +213,7 @@ def make_update(
         )
         cost_loss = None
         if cost_critic_apply is not None:
-            learner, cost_loss = cost_critic_step(learner, minibatch, vf_coef, max_grad_norm)
+            learner, cost_loss = cost_critic_step(learner, minibatch, hp.vf_coef, hp.max_grad_norm)
         pg_loss, entropy, approx_kl, clip_fraction = aux
         info = LossInfo(pg_loss, v_loss, entropy, approx_kl, clip_fraction, grad_norm, cost_loss)
         return learner, info
@@ -201,19 +232,34 @@ def make_update(
         )
         return learner, losses
 
-    def update(learner: LearnerState, batch: Batch, key: jax.Array, *hp) -> tuple:
-        flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
-        size = flat.obs.shape[0]
-
-        def epoch(learner, epoch_key):
-            order = jax.random.permutation(epoch_key, size)
-            minibatches = jax.tree.map(
-                lambda x: x[order].reshape((num_minibatches, -1) + x.shape[1:]), flat
-            )
-            return jax.lax.scan(lambda ls, mb: minibatch_step(ls, mb, hp), learner, minibatches)
-
-        learner, info = jax.lax.scan(epoch, learner, jax.random.split(key, update_epochs))
+    def update(learner: LearnerState, batch: Batch, key: jax.Array, hp, constraint) -> tuple:
+        step = lambda ls, mb: minibatch_step(ls, mb, hp, constraint)  # noqa: E731
+        learner, info = epochs(step, learner, flatten(batch), key, update_epochs, num_minibatches)
         # Averages over epochs and minibatches; per-constraint entries keep their axis.
         return learner, jax.tree.map(lambda x: x.mean(axis=(0, 1)), info)
 
     return update
+
+
+def flatten(batch: Any) -> Any:
+    """`[T, B, ...]` leaves to `[T * B, ...]` (a Gaussian's shared log-std is broadcast first)."""
+    return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
+
+
+def epochs(
+    step: Callable, carry: Any, flat: Any, key: jax.Array, update_epochs: int, num_minibatches: int
+) -> tuple[Any, Any]:
+    """`update_epochs` shuffled passes of `step(carry, minibatch)` over `flat` `[N, ...]`.
+
+    Returns the last carry and the steps' outputs stacked `[update_epochs, num_minibatches]`.
+    """
+    size = jax.tree.leaves(flat)[0].shape[0]
+
+    def epoch(carry, epoch_key):
+        order = jax.random.permutation(epoch_key, size)
+        minibatches = jax.tree.map(
+            lambda x: x[order].reshape((num_minibatches, -1) + x.shape[1:]), flat
+        )
+        return jax.lax.scan(step, carry, minibatches)
+
+    return jax.lax.scan(epoch, carry, jax.random.split(key, update_epochs))

@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rcpo_jax import acting, lagrange, networks, normalize, ppo
+from rcpo_jax import acting, lagrange, networks, normalize, ppo, updates
 from rcpo_jax.config import Config, HyperParams
 from rcpo_jax.envs.base import Timestep, tree_select
 
@@ -156,7 +156,7 @@ def make_program(
     def init(hp: HyperParams) -> TrainState:
         key = jax.random.PRNGKey(hp.seed)
         key, actor_key, critic_key, env_key = jax.random.split(key, 4)
-        timestep = jax.vmap(env.reset)(jax.random.split(env_key, num_envs))
+        timestep = jax.vmap(acting.make_env(config, hp).reset)(jax.random.split(env_key, num_envs))
         dummy = jnp.zeros((env.observation_size,), jnp.float32)
         actor_params = actor.init(actor_key, dummy)
         if not discrete:
@@ -212,8 +212,9 @@ def make_program(
 
         return policy
 
-    def _advantages(state, traj, train_reward, final_obs, hp):
-        """The policy's advantages, the critics' targets and the cost explained variance.
+    def _batch(state, traj, obs, train_reward, final_obs, hp):
+        """The update's batch (the policy's advantages, the critics' targets) and the cost
+        critic's explained variance.
 
         'penalized' (RCPO): one GAE of `r - lambda.c`, the only place the multiplier touches
         the policy's signal. 'cost_critic' (PPO-Lag): a GAE of `r` and one of each cost, with
@@ -230,12 +231,14 @@ def make_program(
 
         nan = jnp.full(env.cost_shape, jnp.nan)
         if cost_critic is None:
-            penalized = train_reward - lagrange.penalty(state.lagrange, traj.cost)
-            advantages, returns = gae(penalized, value, next_values)
-            advantages = lagrange.policy_advantage(
-                state.lagrange, advantages, normalize=config.normalize_penalty
+            # With normalize_penalty the critic's target is (r - lambda.c) / (1 + lambda): its
+            # scale stays the reward's however large lambda grows.
+            penalized = lagrange.policy_advantage(
+                state.lagrange, train_reward, traj.cost, normalize=config.normalize_penalty
             )
-            return advantages, returns, None, nan
+            advantages, returns = gae(penalized, value, next_values)
+            batch = ppo.Batch(obs, traj.action, traj.extras["log_prob"], value, advantages, returns)
+            return batch, nan
         reward_adv, returns = gae(train_reward, value, next_values)
         cost_value = traj.extras["cost_value"]
         next_cost = cost_critic.apply(learner.cost_critic_params, final_obs)
@@ -243,12 +246,17 @@ def make_program(
         advantages = lagrange.policy_advantage(
             state.lagrange, reward_adv, cost_adv, normalize=config.normalize_penalty
         )
-        return advantages, returns, cost_returns, ppo.explained_variance(cost_value, cost_returns)
+        batch = ppo.Batch(
+            obs, traj.action, traj.extras["log_prob"], value, advantages, returns, cost_returns,
+            reward_advantage=reward_adv, cost_advantage=cost_adv,
+        )  # fmt: skip
+        return batch, ppo.explained_variance(cost_value, cost_returns)
 
     def update_step(state: TrainState, hp: HyperParams) -> tuple[TrainState, Metrics]:
         key, rollout_key, update_key = jax.random.split(state.key, 3)
+        env_hp = acting.make_env(config, hp)  # a transform's numbers are traced
         timestep, traj = acting.unroll(
-            env, training_policy(state), state.timestep, rollout_key, num_steps
+            env_hp, training_policy(state), state.timestep, rollout_key, num_steps
         )
         reward_stats, discounted_return = state.reward_stats, state.discounted_return
         train_reward = traj.reward
@@ -259,35 +267,24 @@ def make_program(
 
         obs = acting.observe(config, state.obs_stats, traj.obs)
         final_obs = acting.observe(config, state.obs_stats, traj.final_obs)
-        advantages, returns, cost_returns, cost_ev = _advantages(
-            state, traj, train_reward, final_obs, hp
-        )
-        value = traj.extras["value"]
-        batch = ppo.Batch(
-            obs, traj.action, traj.extras["log_prob"], value, advantages, returns, cost_returns
-        )
-        actor_tx, critic_tx, cost_tx = _optimizers(config, hp)
-        update = ppo.make_update(
-            actor.apply,
-            critic.apply,
-            actor_tx,
-            critic_tx,
-            discrete,
-            config.update_epochs,
-            config.num_minibatches,
-            cost_critic_apply=None if cost_critic is None else cost_critic.apply,
-            cost_critic_tx=cost_tx,
-        )
-        learner, info = update(
-            state.learner, batch, update_key, hp.clip_eps, hp.ent_coef, hp.vf_coef, hp.max_grad_norm
-        )
-
+        batch, cost_ev = _batch(state, traj, obs, train_reward, final_obs, hp)
         samples = lagrange.CostSamples(
             traj.cost, traj.done, traj.finished.episode_cost, traj.finished.episode_length
         )
-        multiplier, estimate = lagrange.update(
-            state.lagrange, samples, hp, config.constraint_estimate
+        estimate = lagrange.estimate(samples, config.constraint_estimate)
+        constraint = updates.Constraint(
+            lagrange.value(state.lagrange), lagrange.excess(estimate, hp.cost_limit)
         )
+        update = updates.make_update(
+            config,
+            actor.apply,
+            critic.apply,
+            None if cost_critic is None else cost_critic.apply,
+            updates.Optimizers(*_optimizers(config, hp)),
+            discrete,
+        )
+        learner, info = update(state.learner, batch, update_key, hp, constraint)
+        multiplier = lagrange.update(state.lagrange, estimate, hp)
         last = _last_episodes(traj, state.last_episodes)
         stats = state.obs_stats
         if config.normalize_observations:

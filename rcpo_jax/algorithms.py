@@ -1,0 +1,91 @@
+"""OmniSafe's on-policy algorithm names as Config overrides: `ALGORITHMS[name]` is a field dict.
+
+    Config.preset("halfcheetah-velocity-fast").replace(**ALGORITHMS["FOCOPS"])
+
+is FOCOPS with its defaults on that task (the CLI's `--algo FOCOPS`). An algorithm is not a
+class here but a combination of parts, each a Config field: the policy update
+(`policy_update`), the advantage (`advantage`, `normalize_penalty`), the multiplier rule
+(`lagrange_*`, `pid_*`) and an env transform (`env_transform`). Every entry sets all of
+those, so a preset's own multiplier settings never leak into an algorithm; the task's fields
+(sizes, learning rates, `cost_limit`) stay the preset's. docs/algorithms.md gives each
+entry's rule and the source of each default (OmniSafe's `configs/on-policy/*.yaml`).
+
+Units: this library's constraint is a per-step average cost, OmniSafe's an episode's cost sum
+(1000 steps on the velocity tasks). A gain that multiplies the error (the PID's K_p, K_i,
+K_d) is OmniSafe's times 1000 here; OmniSafe's multiplier learning rate drives Adam, whose
+steps do not scale with the error, and is taken as it is for this library's plain ascent.
+This module holds only data.
+"""
+
+from __future__ import annotations
+
+import math
+
+# OmniSafe's velocity tasks run 1000-step episodes: a gain on the episode's cost sum is this
+# many times smaller than the same gain on the per-step average.
+_EPISODE_STEPS = 1000
+
+# The parts every entry sets: plain PPO unless the entry says otherwise.
+_PLAIN = dict(
+    policy_update="ppo",
+    advantage="penalized",
+    normalize_penalty=False,
+    env_transform="none",
+    lagrange_init=0.0,
+    lagrange_lr=0.0,
+    pid_kp=0.0,
+    pid_kd=0.0,
+    lagrange_max=math.inf,
+)
+
+# OmniSafe's lagrange_cfgs for PPOLag, FOCOPS and CUP: lagrangian_multiplier_init 0.001,
+# lambda_lr 0.035 (with Adam there; plain ascent here).
+_LAGRANGE = dict(lagrange_init=0.001, lagrange_lr=0.035)
+
+ALGORITHMS: dict[str, dict] = {
+    "PPO": dict(_PLAIN),
+    # Tessler et al.'s RCPO: one critic on the penalized reward r - lambda c.
+    "RCPO": {**_PLAIN, **_LAGRANGE},
+    "PPOLag": {**_PLAIN, **_LAGRANGE, "advantage": "cost_critic", "normalize_penalty": True},
+    "CPPOPID": {
+        **_PLAIN,
+        "advantage": "cost_critic",
+        "normalize_penalty": True,  # sum_norm: True
+        "lagrange_init": 0.001,
+        "lagrange_lr": 0.01 * _EPISODE_STEPS,  # pid_ki
+        "pid_kp": 0.1 * _EPISODE_STEPS,
+        "pid_kd": 0.01 * _EPISODE_STEPS,
+        "pid_d_delay": 10,
+        "pid_delta_p_ema_alpha": 0.95,
+        "pid_delta_d_ema_alpha": 0.95,
+    },
+    "FOCOPS": {
+        **_PLAIN,
+        **_LAGRANGE,
+        "policy_update": "focops",
+        "advantage": "cost_critic",
+        "lagrange_max": 2.0,  # lagrangian_upper_bound
+        "focops_lam": 1.5,
+        "focops_eta": 0.02,
+    },
+    "CUP": {
+        **_PLAIN,
+        **_LAGRANGE,
+        "policy_update": "cup",
+        "advantage": "cost_critic",
+        "lagrange_max": 2.0,  # lagrangian_upper_bound
+    },
+    "P3O": {**_PLAIN, "policy_update": "p3o", "advantage": "cost_critic", "p3o_kappa": 20.0},
+    "PPOSaute": {
+        **_PLAIN,
+        "env_transform": "saute",
+        "saute_gamma": 0.999,
+        "saute_unsafe_reward": -1.0,
+    },
+    "PPOEarlyTerminated": {**_PLAIN, "env_transform": "early_terminated"},
+}
+
+
+def names() -> list[str]:
+    """The algorithm names, in the order above."""
+    return list(ALGORITHMS)
