@@ -17,15 +17,30 @@ from flax import struct
 from rcpo_jax import envs as envs_lib
 from rcpo_jax import networks, normalize
 from rcpo_jax.config import Config
+from rcpo_jax.envs import transforms
 from rcpo_jax.envs.base import Env, EpisodeStats, Timestep
 
 # policy(obs [B, obs], key) -> (action [B, ...], extras: dict of [B, ...] arrays)
 PolicyFn = Callable[[jax.Array, jax.Array], tuple[jax.Array, dict[str, jax.Array]]]
 
 
-def make_env(config: Config) -> Env:
-    """The env a config trains on."""
-    return envs_lib.make(config.env)
+def make_env(config: Config, hp: Any = None) -> Env:
+    """The env a config trains on, under its `env_transform`.
+
+    A transform's numbers (`cost_limit`, `saute_gamma`, `saute_unsafe_reward`) come from
+    `hp` (HyperParams, traced) inside the training program, else from the config itself.
+    """
+    env = envs_lib.make(config.env)
+    if config.env_transform == "none":
+        return env
+    numbers = config.hyperparams() if hp is None else hp
+    return transforms.wrap(
+        env,
+        config.env_transform,
+        numbers.cost_limit,
+        numbers.saute_gamma,
+        numbers.saute_unsafe_reward,
+    )
 
 
 def make_networks(config: Config, env: Env) -> tuple[networks.Actor, networks.Critic]:
@@ -50,11 +65,20 @@ def acting_only(config: Config) -> Config:
     """The config of what acting reads (env, network shape, observation normalisation), every
     other field at its default: the key of compiled evaluation programs, so that configs that
     differ only in how they trained share them."""
+    transform = {}
+    if config.env_transform != "none":  # the transform's numbers are part of the env acted in
+        transform = dict(
+            env_transform=config.env_transform,
+            cost_limit=config.effective_cost_limit,
+            saute_gamma=config.saute_gamma,
+            saute_unsafe_reward=config.saute_unsafe_reward,
+        )
     return Config(
         env=config.env,
         hidden_sizes=config.hidden_sizes,
         activation=config.activation,
         normalize_observations=config.normalize_observations,
+        **transform,
     )
 
 

@@ -17,6 +17,8 @@ _REGISTRY: dict[str, Any] = {
     # Two constraints at once, for several-constraint runs:
     "cartpole_position_angle": "rcpo_jax.envs.cartpole:CartPolePositionAngle",
     "halfcheetah_torque_velocity": "rcpo_jax.envs.halfcheetah:HalfCheetahTorqueVelocity",
+    # A probe with a binary cost and a known constrained answer (arm 1 with probability alpha):
+    "binary_bandit": "rcpo_jax.envs.probe:BinaryBandit",
 }
 
 
