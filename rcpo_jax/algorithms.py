@@ -44,8 +44,9 @@ _LAGRANGE = dict(lagrange_init=0.001, lagrange_lr=0.035)
 
 ALGORITHMS: dict[str, dict] = {
     "PPO": dict(_PLAIN),
-    # Tessler et al.'s RCPO: one critic on the penalized reward r - lambda c.
-    "RCPO": {**_PLAIN, **_LAGRANGE},
+    # Tessler et al.'s RCPO: one critic on the penalized reward, (r - lambda c) / (1 + lambda)
+    # so that the critic's target keeps its scale as lambda grows (docs/algorithms.md).
+    "RCPO": {**_PLAIN, **_LAGRANGE, "normalize_penalty": True},
     "PPOLag": {**_PLAIN, **_LAGRANGE, "advantage": "cost_critic", "normalize_penalty": True},
     "CPPOPID": {
         **_PLAIN,
