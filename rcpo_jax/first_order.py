@@ -18,7 +18,7 @@ and so is FOCOPS's reward advantage; `lambda` is the multiplier of `Constraint.m
   `kappa * sum_i relu(E[ratio A_c,i] + C_i - alpha_i)`, `kappa` = `p3o_kappa`.
 
 The reward advantage enters PPO's loss normalised per minibatch, as this library's PPO
-does (so P3O with kappa = 0 is exactly PPO); OmniSafe standardises it once per rollout.
+does (so P3O with kappa = 0 is PPO); OmniSafe standardises it once per rollout.
 """
 
 from __future__ import annotations

@@ -330,13 +330,24 @@ def assert_trees_equal(a, b):
 
 @pytest.mark.timeout(600)
 def test_p3o_with_kappa_zero_is_plain_ppo():
+    """kappa = 0 leaves PPO's loss on A_r: the same training, to float rounding (the two
+    programs' graphs differ, so XLA may sum in another order)."""
     ppo_run = rcpo_jax.train(TINY, progress=False)
     p3o_run = rcpo_jax.train(
-        TINY.replace(**ALGORITHMS["P3O"], p3o_kappa=0.0, lagrange_init=0.0), progress=False
+        TINY.replace(**{**ALGORITHMS["P3O"], "p3o_kappa": 0.0}), progress=False
     )
-    assert_trees_equal(ppo_run.params["actor"], p3o_run.params["actor"])
-    for name in ("episode_return", "value_loss", "approx_kl"):
-        np.testing.assert_array_equal(ppo_run.metrics[name], p3o_run.metrics[name])
+    for a, b in zip(
+        jax.tree.leaves(ppo_run.params["actor"]),
+        jax.tree.leaves(p3o_run.params["actor"]),
+        strict=True,
+    ):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    for name in ("episode_return", "value_loss", "approx_kl", "policy_loss"):
+        np.testing.assert_allclose(
+            ppo_run.metrics[name], p3o_run.metrics[name], rtol=1e-4, atol=1e-6
+        )
+    kappa = rcpo_jax.train(TINY.replace(**ALGORITHMS["P3O"]), progress=False)  # the penalty acts
+    assert not np.allclose(kappa.metrics["policy_loss"], ppo_run.metrics["policy_loss"])
 
 
 # ---- Env transforms, by hand on the bandit (arm 1: reward 1, cost 1; arm 0: reward 0.5) ----
