@@ -15,6 +15,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - The algorithm: algorithm.md
+  - The on-policy family: algorithms.md
   - Python API: api.md
   - Command line: cli.md
   - Config fields: config.md

@@ -15,10 +15,15 @@ from flax import struct
 
 from rcpo_jax import presets
 from rcpo_jax.envs import env_class
+from rcpo_jax.envs.transforms import TRANSFORMS as ENV_TRANSFORMS
 from rcpo_jax.lagrange import ESTIMATES as CONSTRAINT_ESTIMATES
 
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
 ADVANTAGES = ("penalized", "cost_critic")
+# The policy update rule (rcpo_jax.updates dispatches on it); the first-order constrained
+# rules read a cost critic's advantage, so they need advantage='cost_critic'.
+POLICY_UPDATES = ("ppo", "focops", "cup", "p3o")
+COST_ADVANTAGE_UPDATES = ("focops", "cup", "p3o")
 WEIGHT_INITS = ("orthogonal", "torch")
 
 
@@ -197,10 +202,28 @@ class Config:
     )
     normalize_penalty: bool = _static(
         False,
-        "divide the policy's advantage by 1 + sum_i lambda_i (OmniSafe's PPO-Lag); PPO's "
-        "per-minibatch advantage normalisation cancels a common factor, so this changes "
-        "updates only through the 1e-8 of that normalisation",
+        "divide by 1 + sum_i lambda_i: with advantage='cost_critic' the policy's advantage "
+        "A_r - lambda.A_c (OmniSafe's PPO-Lag; PPO's per-minibatch normalisation cancels the "
+        "factor but for its 1e-8); with 'penalized' the reward r - lambda.c inside GAE, so the "
+        "critic's target keeps the reward's scale as lambda grows (RCPO on a binary cost)",
         BOOL,
+    )
+    policy_update: str = _static(
+        "ppo",
+        "the policy update rule: 'ppo' = PPO's clipped epochs on the "
+        "advantage; 'focops' = FOCOPS's KL-regularised first-order loss (Zhang et al. 2020); "
+        "'cup' = CUP's two steps, PPO on A_r then a projection on lambda.A_c (Yang et al. "
+        "2022); 'p3o' = P3O's clipped objective plus an exact penalty on the cost surrogate "
+        "(Zhang et al. 2022); focops/cup/p3o need advantage='cost_critic'",
+        OneOf(POLICY_UPDATES),
+    )
+    env_transform: str = _static(
+        "none",
+        "a transform of the env: 'saute' = Saute RL's safety-budget "
+        "state in the observation and reward saute_unsafe_reward once the budget is spent "
+        "(Sootla et al. 2022); 'early_terminated' = the episode ends when its cost sum exceeds "
+        "the budget (Sun et al. 2021); the budget is cost_limit * the env's max_episode_steps",
+        OneOf(ENV_TRANSFORMS),
     )
     pid_d_delay: int = _static(
         10,
@@ -270,6 +293,21 @@ class Config:
     log_std_init: float = _traced(
         0.0, "initial log standard deviation of the Gaussian policy", Interval()
     )
+    focops_lam: float = _traced(
+        1.5, "FOCOPS temperature lambda: the advantage term is weighted 1 / focops_lam", POSITIVE
+    )
+    focops_eta: float = _traced(
+        0.02, "FOCOPS: a sample whose KL(new || old) exceeds eta leaves the loss", POSITIVE
+    )
+    p3o_kappa: float = _traced(20.0, "P3O penalty factor kappa on the cost surrogate", NON_NEGATIVE)
+    saute_gamma: float = _traced(
+        0.999,
+        "Saute: discount of the safety budget state (OmniSafe saute_gamma)",
+        Interval(0.0, 1.0, open_low=True),
+    )
+    saute_unsafe_reward: float = _traced(
+        -1.0, "Saute: the reward once the budget is spent (OmniSafe unsafe_reward)", Interval()
+    )
 
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):
@@ -300,8 +338,15 @@ class Config:
         return -(-self.total_timesteps // self.batch_size)
 
     def static_only(self) -> Config:
-        """This config with every traced field at its default: a key for compiled programs."""
-        return Config(**{name: getattr(self, name) for name in static_field_names()})
+        """This config with every traced field at its default: a key for compiled programs.
+
+        An env transform's budget must be positive, which the env's default limit need not
+        be (CartPole's is -2): a placeholder of 1 stands in for the traced limit there.
+        """
+        fields = {name: getattr(self, name) for name in static_field_names()}
+        if self.env_transform != "none":
+            fields["cost_limit"] = 1.0
+        return Config(**fields)
 
     def static_key(self) -> tuple:
         """The static fields as a hashable key: two configs with the same key share a program."""
@@ -395,6 +440,11 @@ class HyperParams:
     vf_coef: Any
     max_grad_norm: Any
     log_std_init: Any
+    focops_lam: Any
+    focops_eta: Any
+    p3o_kappa: Any
+    saute_gamma: Any
+    saute_unsafe_reward: Any
 
 
 def field_names() -> list[str]:
@@ -605,4 +655,16 @@ def _validate(config: Config) -> None:
         raise ValueError(
             f"total_timesteps: must be at least num_envs * num_steps = {config.batch_size} "
             f"(got {config.total_timesteps})"
+        )
+    if config.policy_update in COST_ADVANTAGE_UPDATES and config.advantage != "cost_critic":
+        raise ValueError(
+            f"advantage: policy_update={config.policy_update!r} reads a cost critic's advantage, "
+            f"so advantage must be 'cost_critic' (got {config.advantage!r})"
+        )
+    if config.policy_update == "cup" and config.gamma == 1.0:
+        _fail("gamma", "< 1 with policy_update='cup' (its step scales by 1 / (1 - gamma))", 1.0)
+    if config.env_transform != "none" and not np.all(np.asarray(config.effective_cost_limit) > 0):
+        raise ValueError(
+            f"cost_limit: env_transform={config.env_transform!r} spends a budget of cost_limit "
+            f"per step, so it must be > 0 (got {config.effective_cost_limit!r})"
         )
