@@ -137,6 +137,7 @@ for _name in _VELOCITY_ENVS:
 ENV_DEFAULTS: dict[str, str] = {
     "cartpole": "cartpole",
     "cartpole_position_angle": "cartpole",
+    "binary_bandit": "cartpole",  # the probe: Config's own small defaults suit it
     "halfcheetah": "halfcheetah-fast",
     "halfcheetah_velocity": "halfcheetah-velocity-fast",
     "halfcheetah_torque_velocity": "halfcheetah-torque-velocity-fast",
