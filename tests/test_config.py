@@ -162,8 +162,11 @@ def test_validation_checks_each_fields_declared_allowed_values():
     assert all(declared[name] is not None for name in declared), "a field without `allowed`"
     for name, allowed in declared.items():
         if isinstance(allowed, OneOf):
+            # A base that the cross-field checks accept for every choice: FOCOPS, CUP and P3O
+            # read a cost critic; Saute and early termination spend a positive budget.
+            base = Config(advantage="cost_critic", cost_limit=1.0)
             for value in allowed.values:
-                assert getattr(Config().replace(**{name: value}), name) == value
+                assert getattr(base.replace(**{name: value}), name) == value
             for value in ("no-such-choice", 1 if True in allowed.values else None):
                 with pytest.raises(ValueError, match=f"^{name}: must be {re.escape(str(allowed))}"):
                     Config().replace(**{name: value})
