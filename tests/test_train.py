@@ -57,11 +57,32 @@ def test_sweep_member_equals_single_run_and_compiles_once():
     config = SMALL.replace(lagrange_lr=0.01)
     axes = dict(seed=[0, 1, 2], lagrange_init=[0.0, 0.5, 2.0], lagrange_lr=[0.01, 0.0, 0.0])
     swept = rcpo_jax.sweep(config, **axes)
+    # Exact over the whole run, where the kernel is the same: the same members in another
+    # order (same member count, so the same batched program) are bitwise the same runs, every
+    # metric of every update and the final parameters: a member's run depends on its own
+    # hyperparameters alone, not on its neighbours nor on its place in the sweep.
+    order = [2, 0, 1]
+    permuted = rcpo_jax.sweep(config, **{k: [v[i] for i in order] for k, v in axes.items()})
+    for j, i in enumerate(order):
+        for name, values in swept.metrics.items():
+            np.testing.assert_array_equal(permuted.metrics[name][j], values[i], err_msg=name)
+        assert_trees_equal(permuted.member(j).params, swept.member(i).params)
+    # The single run is the unbatched kernel, whose rounding differs from the batched one's in
+    # the last bits; RL compounds such differences once episodes end at other steps, so the
+    # two agree to rounding over the first updates only (measured: identical for 16 updates
+    # on CartPole, then apart; DESIGN.md). Over the whole run they agree exactly in what
+    # rounding cannot move: the steps counted, a fixed multiplier, finiteness.
     for i in range(3):
         single = rcpo_jax.train(swept.member_config(i))
         for name in ("episode_return", "episode_length", "policy_loss", "lagrange_multiplier"):
             np.testing.assert_allclose(
                 swept.metrics[name][i, :4], single.metrics[name][:4], rtol=1e-5, atol=1e-6
+            )
+        for name in ("timesteps", "finite"):
+            np.testing.assert_array_equal(swept.metrics[name][i], single.metrics[name])
+        if axes["lagrange_lr"][i] == 0.0:
+            np.testing.assert_array_equal(
+                single.metrics["lagrange_multiplier"], swept.metrics["lagrange_multiplier"][i]
             )
     # A fixed multiplier is exact whatever the rounding: it never moves.
     np.testing.assert_array_equal(swept.metrics["lagrange_multiplier"][1], 0.5)
