@@ -302,6 +302,8 @@ class RunDir:
             return
         with open(path) as f:
             lines = [line for line in f if line.strip()]
+        if len(lines) <= updates:  # nothing past it: the log is left untouched
+            return
         with open(path + ".tmp", "w") as f:
             f.writelines(lines[:updates])
         os.replace(path + ".tmp", path)

@@ -41,3 +41,15 @@ def tiny_sweep(tiny_config):
     import rcpo_jax
 
     return rcpo_jax.sweep(tiny_config, seed=[0, 1], lagrange_init=[0.0, 2.0])
+
+
+@pytest.fixture(scope="session", autouse=True)
+def project_root_stays_clean():
+    """No test leaves a file in the project root (MuJoCo's MUJOCO_LOG.TXT, an output written
+    to the working directory): child processes run in temporary folders (isolation.py)."""
+    from isolation import root_entries
+
+    before = root_entries()
+    yield
+    left = sorted(root_entries() - before)
+    assert not left, f"the tests left {left} in the project root"

@@ -9,6 +9,7 @@ import sys
 import tarfile
 
 import pytest
+from isolation import child_env
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -28,8 +29,8 @@ def test_reproduce_cartpole_writes_json_and_figures(tmp_path):
         "--out",
         str(tmp_path),
     ]
-    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=280, env=env, cwd=ROOT)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=280, env=child_env(),
+                          cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     (path,) = glob.glob(str(tmp_path / "reproduce_cartpole-*.json"))
     data = json.load(open(path))
@@ -44,8 +45,8 @@ def test_reproduce_cartpole_writes_json_and_figures(tmp_path):
 def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
     cmd = [sys.executable, "-m", "benchmarks.gpu_suite", "--toy", "--out", str(tmp_path),
            "--budget-seconds", "500"]  # fmt: skip
-    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=560, env=env, cwd=ROOT)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=560, env=child_env(),
+                          cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     summary = json.load(open(tmp_path / "gpu_suite.json"))
     assert [r["section"] for r in summary["sections"]] == [

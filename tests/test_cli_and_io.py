@@ -10,6 +10,7 @@ import jax
 import numpy as np
 import pytest
 from extras import extra
+from isolation import child_env
 
 import rcpo_jax
 from rcpo_jax import Config
@@ -75,8 +76,8 @@ def test_help_explains_every_field(capsys):
     assert text.count("[static]") == len(static_field_names())
 
 
-def test_save_load_round_trip_gives_the_same_actions(tmp_path):
-    result = rcpo_jax.train(TINY)
+def test_save_load_round_trip_gives_the_same_actions(tmp_path, tiny_result):
+    result = tiny_result
     path = result.save(str(tmp_path / "policy"))
     policy = rcpo_jax.load(path)
     assert policy.config == result.config
@@ -92,8 +93,8 @@ def test_save_load_round_trip_gives_the_same_actions(tmp_path):
         result.save(path)
 
 
-def test_saved_sweep_loads_one_member(tmp_path):
-    swept = rcpo_jax.sweep(TINY, seed=[0, 1], lagrange_init=[0.0, 2.0])
+def test_saved_sweep_loads_one_member(tmp_path, tiny_sweep):
+    swept = tiny_sweep
     path = swept.save(str(tmp_path / "sweep"))
     with pytest.raises(ValueError, match="member: .* holds a sweep"):
         rcpo_jax.load(path)
@@ -142,7 +143,8 @@ def test_module_entry_point_runs(tmp_path):
         capture_output=True,
         text=True,
         timeout=240,
-        env={**os.environ, "JAX_PLATFORMS": "cpu"},
+        env=child_env(),
+        cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
     assert "compile" in proc.stdout
@@ -166,7 +168,8 @@ def test_persistent_compilation_cache_switch(tmp_path):
         capture_output=True,
         text=True,
         timeout=240,
-        env={**base, "RCPO_JAX_COMPILATION_CACHE": str(cache)},
+        env=child_env({**base, "RCPO_JAX_COMPILATION_CACHE": str(cache)}),
+        cwd=tmp_path,
     )
     assert on.returncode == 0, on.stderr
     assert "IMPORTED None" in on.stdout  # importing the package configures nothing
@@ -176,7 +179,8 @@ def test_persistent_compilation_cache_switch(tmp_path):
         capture_output=True,
         text=True,
         timeout=240,
-        env={**base, "RCPO_JAX_NO_COMPILATION_CACHE": "1"},
+        env=child_env({**base, "RCPO_JAX_NO_COMPILATION_CACHE": "1"}),
+        cwd=tmp_path,
     )
     assert off.returncode == 0, off.stderr
     assert "CACHE None" in off.stdout
@@ -228,10 +232,12 @@ def test_progress_table_shows_the_constraint_estimate_before_any_episode_ends():
     assert row.split() == ["500", "50", "123", "-", "-", "0.61..0.64", "0..0.05"]
 
 
-def test_plot_of_a_run_shorter_than_an_episode_shows_the_rollouts(monkeypatch, tmp_path):
+def test_plot_of_a_run_shorter_than_an_episode_shows_the_rollouts(
+    monkeypatch, tmp_path, tiny_result
+):
     import copy
 
-    result = rcpo_jax.train(TINY)
+    result = tiny_result
     titles = {}
 
     def capture(timesteps, rows, labels, path, **kwargs):

@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from isolation import child_env
 
 import rcpo_jax
 from rcpo_jax import Config, envs
@@ -126,8 +127,8 @@ def test_kill_and_resume_equals_uninterrupted_run_bitwise(tmp_path):
     run_dir = str(tmp_path / "run")
     script = tmp_path / "kill.py"
     script.write_text(KILL_SCRIPT)
-    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
-    proc = subprocess.run([sys.executable, str(script), run_dir], env=env, timeout=240)
+    proc = subprocess.run([sys.executable, str(script), run_dir], env=child_env(), timeout=240,
+                          cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 17
     assert len(read_log(run_dir)["timesteps"][0]) == 6
     resumed = rcpo_jax.sweep(SMALL, chunk_updates=2, run_dir=run_dir, resume=True, **AXES)

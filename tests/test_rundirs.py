@@ -11,6 +11,7 @@ import time
 import jax
 import numpy as np
 import pytest
+from isolation import child_env
 
 import rcpo_jax
 from rcpo_jax import Config
@@ -18,7 +19,7 @@ from rcpo_jax.cli import main
 from rcpo_jax.rundir import CheckpointError, CheckpointWarning, ConfigMismatchError, read_log
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-ENV = {**os.environ, "JAX_PLATFORMS": "cpu"}
+ENV = child_env()
 SMALL = Config(total_timesteps=8 * 32 * 10, num_envs=8, num_steps=32, lagrange_lr=0.01)
 AXES = dict(seed=[0, 1], lagrange_init=[0.0, 1.0])
 TINY_FLAGS = ["--total-timesteps", str(8 * 32 * 4), "--num-envs", "8", "--num-steps", "32"]
@@ -63,7 +64,8 @@ def test_kill_during_a_checkpoint_write_then_resume_is_bitwise_the_whole_run(tmp
     run_dir = tmp_path / "run"
     script = tmp_path / "kill.py"
     script.write_text(KILL_MID_WRITE)
-    proc = subprocess.run([sys.executable, str(script), str(run_dir)], env=ENV, timeout=240)
+    proc = subprocess.run([sys.executable, str(script), str(run_dir)], env=ENV, timeout=240,
+                          cwd=tmp_path)  # fmt: skip
     assert proc.returncode == -signal.SIGKILL
     names = sorted(os.listdir(run_dir / "checkpoints"))
     assert names == ["update_00000002", "update_00000004", "update_00000006.tmp"], names
@@ -149,7 +151,8 @@ def test_halfcheetah_run_dir_checkpoints_resumes_bitwise_and_saves_its_policy(tm
     script = tmp_path / "kill.py"
     script.write_text(HALFCHEETAH_KILL)
     argv = [sys.executable, str(script), str(run_dir), json.dumps(HALFCHEETAH.to_dict())]
-    proc = subprocess.run(argv, env=ENV, timeout=300, capture_output=True, text=True)
+    proc = subprocess.run(argv, env=ENV, timeout=300, capture_output=True, text=True,
+                          cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 17, proc.stderr[-3000:]
     assert sorted(os.listdir(run_dir / "checkpoints")) == ["update_00000002", "update_00000004"]
     resumed = rcpo_jax.train(HALFCHEETAH, chunk_updates=2, run_dir=str(run_dir), resume=True)
@@ -316,7 +319,7 @@ def test_cli_errors_print_no_traceback_in_a_real_process(tmp_path):
         prelude = "import sys; sys.modules['mujoco'] = None; " if "halfcheetah" in argv else ""
         src = f"{prelude}from rcpo_jax.cli import main; main({argv!r})"
         proc = subprocess.run([sys.executable, "-c", src], env=ENV, capture_output=True,
-                              text=True, timeout=90)  # fmt: skip
+                              text=True, timeout=90, cwd=tmp_path)  # fmt: skip
         assert proc.returncode == code, proc.stderr
         assert text in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
 
@@ -384,11 +387,35 @@ def test_the_same_bad_inputs_raise_typed_exceptions_through_the_api(runs):
         assert text in str(info.value), (text, str(info.value))
 
 
-def test_cli_resume_alone_continues_the_saved_config_and_sweep_axes(runs, capsys):
-    # A finished run resumed trains and compiles nothing; no config flag is repeated.
-    assert main(["train", "--run-dir", str(runs / "run"), "--resume", "--quiet"]) == 0
-    assert main(["sweep", "--run-dir", str(runs / "sweep"), "--resume", "--quiet"]) == 0
-    assert "Traceback" not in capsys.readouterr().err
+def _run_files(run_dir):
+    """Bytes and modification time of every file of a run directory but its final policy
+    (which a finished run rewrites from the same parameters)."""
+    files = {}
+    for path in sorted(run_dir.rglob("*")):
+        if path.is_file() and "policy" not in path.relative_to(run_dir).parts:
+            files[str(path.relative_to(run_dir))] = (path.read_bytes(), path.stat().st_mtime_ns)
+    return files
+
+
+def test_cli_resume_alone_continues_the_saved_config_and_sweep_axes(runs, capsys, monkeypatch):
+    # A finished run resumed trains nothing (its log, checkpoints and config are untouched,
+    # byte for byte and in time) and compiles nothing (no training program is asked for or
+    # built: the cache of compiled programs stays empty); no config flag is repeated.
+    from rcpo_jax import compiling, runner
+
+    asked = []
+    monkeypatch.setattr(compiling, "_COMPILED", {})
+    monkeypatch.setattr(
+        runner, "compiled", lambda *a, **k: asked.append(a) or compiling.compiled(*a, **k)
+    )
+    for command, name in (("train", "run"), ("sweep", "sweep")):
+        before = _run_files(runs / name)
+        assert "metrics.jsonl" in before and any(k.startswith("checkpoints") for k in before)
+        assert main([command, "--run-dir", str(runs / name), "--resume", "--quiet"]) == 0
+        assert _run_files(runs / name) == before, name
+        out = capsys.readouterr()
+        assert "nothing left to train" in out.out and "Traceback" not in out.err
+    assert asked == [] and compiling._COMPILED == {}
 
 
 def test_saved_sweep_axes_round_trip_through_the_sweep_flag():
