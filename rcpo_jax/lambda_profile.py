@@ -101,8 +101,9 @@ def profile(
     and gains are all 0, only the fixed lambdas run.
     """
     from rcpo_jax.evaluation import evaluate
-    from rcpo_jax.runner import sweep
+    from rcpo_jax.runner import check_config, sweep
 
+    check_config(config, "profile")
     if config.num_costs != 1:
         raise ValueError(
             f"env: profile draws one constraint; {config.env!r} has {config.num_costs} "

@@ -65,9 +65,14 @@ def test_evaluation_names_the_simulator_that_ran_the_episodes(tiny_result, tmp_p
     ],
 )
 def test_train_and_sweep_say_what_they_take(config, hint):
-    for call, run in (("train", rcpo_jax.train), ("sweep", rcpo_jax.sweep)):
-        with pytest.raises(TypeError, match=f"config: {call} takes a rcpo_jax.Config ") as err:
-            run(config, seed=[0, 1]) if call == "sweep" else run(config)
+    calls = {
+        "train": lambda: rcpo_jax.train(config),
+        "sweep": lambda: rcpo_jax.sweep(config, seed=[0, 1]),
+        "profile": lambda: rcpo_jax.profile(config, [0.0, 1.0]),
+    }
+    for name, call in calls.items():
+        with pytest.raises(TypeError, match=f"config: {name} takes a rcpo_jax.Config ") as err:
+            call()
         assert hint in str(err.value)
 
 
