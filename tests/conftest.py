@@ -4,6 +4,15 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # Tests compile from scratch, so that compile-count tests see what they measure; the
 # persistent cache itself is tested in a subprocess (test_cli_and_io.py).
 os.environ.setdefault("RCPO_JAX_NO_COMPILATION_CACHE", "1")
+# Child processes share one cache per session instead (isolation.child_env); set before
+# xdist starts its workers, so that they share it too.
+if "RCPO_JAX_TEST_CHILD_CACHE" not in os.environ:
+    import atexit
+    import shutil
+    import tempfile
+
+    os.environ["RCPO_JAX_TEST_CHILD_CACHE"] = tempfile.mkdtemp(prefix="rcpo_jax-test-cache-")
+    atexit.register(shutil.rmtree, os.environ["RCPO_JAX_TEST_CHILD_CACHE"], True)
 
 try:  # Gymnasium's reference envs compile the same MJCF: keep MuJoCo's log out of the tree.
     import warnings

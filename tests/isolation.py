@@ -5,14 +5,25 @@ folder; conftest.py checks that the root holds no new file after the session."""
 import os
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CHILD_CACHE = "RCPO_JAX_TEST_CHILD_CACHE"  # the children's shared compilation cache folder
 
 
-def child_env(env: dict | None = None) -> dict:
+def child_env(env: dict | None = None, *, shared_cache: bool = True) -> dict:
     """`env` (default: this process's) on CPU, with the project root first on PYTHONPATH (the
-    child's working directory is not the root, so `-m rcpo_jax` and `-m benchmarks.x` need it)."""
+    child's working directory is not the root, so `-m rcpo_jax` and `-m benchmarks.x` need it).
+
+    With `shared_cache`, the children of one test session share one persistent compilation
+    cache (a folder conftest.py makes), so a program that several child processes compile
+    (the kill-and-resume scripts, the CLI runs) is compiled once; the tests' own process
+    keeps compiling from scratch, for the compile-count tests.
+    """
     env = dict(os.environ if env is None else env)
     env.setdefault("JAX_PLATFORMS", "cpu")
     env["PYTHONPATH"] = os.pathsep.join(p for p in (ROOT, env.get("PYTHONPATH")) if p)
+    if shared_cache and os.environ.get(CHILD_CACHE):
+        env.pop("RCPO_JAX_NO_COMPILATION_CACHE", None)
+        env.pop("JAX_COMPILATION_CACHE_DIR", None)
+        env["RCPO_JAX_COMPILATION_CACHE"] = os.environ[CHILD_CACHE]
     return env
 
 

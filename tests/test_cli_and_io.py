@@ -168,7 +168,7 @@ def test_persistent_compilation_cache_switch(tmp_path):
         capture_output=True,
         text=True,
         timeout=240,
-        env=child_env({**base, "RCPO_JAX_COMPILATION_CACHE": str(cache)}),
+        env=child_env({**base, "RCPO_JAX_COMPILATION_CACHE": str(cache)}, shared_cache=False),
         cwd=tmp_path,
     )
     assert on.returncode == 0, on.stderr
@@ -179,7 +179,7 @@ def test_persistent_compilation_cache_switch(tmp_path):
         capture_output=True,
         text=True,
         timeout=240,
-        env=child_env({**base, "RCPO_JAX_NO_COMPILATION_CACHE": "1"}),
+        env=child_env({**base, "RCPO_JAX_NO_COMPILATION_CACHE": "1"}, shared_cache=False),
         cwd=tmp_path,
     )
     assert off.returncode == 0, off.stderr
