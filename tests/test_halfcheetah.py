@@ -158,8 +158,12 @@ def test_short_training_is_finite_and_episode_stats_span_rollouts():
     assert float(result.params["obs_stats"].count) > 0
 
 
-def test_normalisation_is_a_no_op_when_off():
-    result = rcpo_jax.train(TINY.replace(normalize_observations=False, normalize_rewards=False))
+def test_normalisation_is_a_no_op_when_off(tiny_result):
+    # Normalisation is the same code for every env: the session's tiny CartPole run (both
+    # off) shows it, without compiling a second HalfCheetah program; the test above shows
+    # HalfCheetah's statistics gathered when on.
+    result = tiny_result
+    assert not result.config.normalize_observations and not result.config.normalize_rewards
     assert float(result.params["obs_stats"].count) == 0.0
     assert float(result.state.reward_stats.count) == 0.0
 
