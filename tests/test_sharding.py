@@ -7,7 +7,13 @@ import sys
 import textwrap
 
 import pytest
+from isolation import child_env
 
+# Each device runs the program on its share of the members, so the unsharded program with the
+# same members per device (the same batched kernel) is the exact reference: every metric of
+# every update and the final parameters are compared bitwise, over the whole run. (Against
+# one device holding all members, another batch size, the kernels' rounding differs in the
+# last bits and RL compounds it over updates: DESIGN.md.)
 SCRIPT = textwrap.dedent(
     """
     import json, os
@@ -24,19 +30,23 @@ SCRIPT = textwrap.dedent(
                     lagrange_init=[0.5 * i for i in range(members)],
                     lagrange_lr=[0.02 if i % 2 else 0.0 for i in range(members)])
         sharded = rcpo_jax.sweep(config, **axes)  # default: all local devices
-        single = rcpo_jax.sweep(config, devices=jax.devices()[:1], **axes)
         row = {"shape": list(sharded.metrics["episode_return"].shape),
-               "state_members": int(jax.tree.leaves(sharded.state)[0].shape[0])}
-        for k in ("episode_return", "episode_length", "policy_loss", "lagrange_multiplier"):
-            a, b = sharded.metrics[k], single.metrics[k]
-            a, b = a[:, :3], b[:, :3]
-            row[k + "_nan_equal"] = bool(np.array_equal(np.isnan(a), np.isnan(b)))
-            both = np.isfinite(a) & np.isfinite(b)
-            row[k] = float(np.max(np.abs(a - b)[both])) if both.any() else 0.0
-        fixed = [i for i in range(members) if axes["lagrange_lr"][i] == 0.0]
-        row["fixed_exact"] = bool(
-            np.array_equal(sharded.metrics["lagrange_multiplier"][fixed],
-                           single.metrics["lagrange_multiplier"][fixed]))
+               "state_members": int(jax.tree.leaves(sharded.state)[0].shape[0]),
+               "differ": [], "compared": 0}
+        per = -(-members // 4)  # members on each device
+        for start in range(0, members, per):
+            part = {k: v[start:start + per] for k, v in axes.items()}
+            local = rcpo_jax.sweep(config, devices=jax.devices()[:1], **part)
+            for k, values in local.metrics.items():
+                row["compared"] += 1
+                if not np.array_equal(sharded.metrics[k][start:start + per], values,
+                                      equal_nan=values.dtype.kind == "f"):
+                    row["differ"].append([start, k])
+            mine = jax.tree.map(lambda x: np.asarray(x)[start:start + per], sharded.params)
+            for a, b in zip(jax.tree.leaves(mine), jax.tree.leaves(local.params)):
+                row["compared"] += 1
+                if not np.array_equal(a, np.asarray(b)):
+                    row["differ"].append([start, "params"])
         out[members] = row
     sharding = member_sharding(jax.devices())
     out["spec"] = str(sharding.spec)
@@ -49,10 +59,11 @@ SCRIPT = textwrap.dedent(
 def test_sharded_sweep_equals_unsharded(tmp_path):
     script = tmp_path / "shard.py"
     script.write_text(SCRIPT)
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env = child_env({k: v for k, v in os.environ.items() if k != "XLA_FLAGS"})
     proc = subprocess.run(
-        [sys.executable, str(script)], capture_output=True, text=True, timeout=540, env=env
-    )
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=540, env=env,
+        cwd=tmp_path,
+    )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")][-1]
     out = json.loads(line[len("RESULT ") :])
@@ -61,7 +72,4 @@ def test_sharded_sweep_equals_unsharded(tmp_path):
         row = out[members]
         assert row["shape"] == [int(members), 6]
         assert row["state_members"] == int(members)
-        assert row["fixed_exact"]
-        for k in ("episode_return", "episode_length", "policy_loss", "lagrange_multiplier"):
-            assert row[k] <= 1e-4, (members, k, row[k])
-            assert row[k + "_nan_equal"], (members, k)
+        assert row["compared"] > 3 * 20 and row["differ"] == [], (members, row)
