@@ -2,7 +2,7 @@
 
     python -m benchmarks.lambda_profile [--preset cartpole-seed] [--lambdas 0 0.1 1 10]
         [--seeds 3] [--rcpo-lr 0.02 0.1] [--pid KI KP KD] [--ppo-lag-lr 0.02]
-        [--set NAME=VALUE ...] [--run-dir DIR]
+        [--set NAME=VALUE ...] [--run-dir DIR [--chunk-updates N]]
 
 One sweep (`rcpo_jax.profile`): every fixed lambda and the learned rules (RCPO at each
 `--rcpo-lr`, the PID rule of `--pid`; with neither, the preset's own multiplier), `--seeds`
@@ -45,6 +45,7 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     parser.add_argument("--run-dir", default=None, help="checkpoint (and resume) here")
+    parser.add_argument("--chunk-updates", type=int, default=None, help="updates per checkpoint")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
@@ -54,6 +55,7 @@ def main() -> None:
         return rcpo_jax.profile(
             config, lambdas, seeds=args.seeds, learned=learned, eval_episodes=args.eval_episodes,
             progress=True, run_dir=run_dir, resume=run_dir is not None,
+            chunk_updates=args.chunk_updates,
         )  # fmt: skip
 
     start = time.perf_counter()
