@@ -19,8 +19,8 @@ class AntVelocity(VelocityTask):
     (`xpos`, as MuJoCo leaves it after the last substep) over the step. Healthy while the
     state is finite and the torso's height `qpos[2]` lies in `healthy_z_range` (closed, as
     v4). Reset velocities are `reset_noise_scale` x standard normal. Ant-v4's forward reward
-    is the x-velocity itself (it has no `forward_reward_weight`). Solver: see
-    `solver_iterations`.
+    is the x-velocity itself (it has no `forward_reward_weight`). Solver: 8 Newton
+    iterations, 8 line-search iterations.
     """
 
     reset_noise_scale: float = 0.1
@@ -28,7 +28,9 @@ class AntVelocity(VelocityTask):
     healthy_reward: float = 1.0
     healthy_z_range: tuple[float, float] = (0.2, 1.0)
     velocity_threshold: float = 2.6222
-    solver_iterations: int = 4
+    # MuJoCo C itself needs 8 Newton iterations to reach its converged solution here (4 / 8
+    # leaves 1.5e-3 after 5 steps, 2.75 after 30: docs/velocity-suite.md).
+    solver_iterations: int = 8
     solver_ls_iterations: int = 8
 
     observation_size: ClassVar[int] = 27

@@ -62,8 +62,9 @@ class HopperVelocity(PlanarVelocityTask):
     """Hopper-v4: 11 observations, 3 actions; cost 1 where the x-velocity exceeds 0.7402.
 
     Healthy also needs every entry of `(qpos, qvel)[2:]` inside `healthy_state_range`
-    (open, as v4). Solver: 4 Newton iterations, 8 line-search iterations (parity in
-    docs/velocity-suite.md).
+    (open, as v4). Solver: 4 Newton iterations, 8 line-search iterations; on MuJoCo C they
+    give the XML solver's trajectory exactly (1 / 4 is 9e-5 off after 10 steps); MJX's
+    float32 parity is in docs/velocity-suite.md.
     """
 
     healthy_state_range: tuple[float, float] = (-100.0, 100.0)

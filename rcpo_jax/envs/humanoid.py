@@ -23,8 +23,9 @@ class HumanoidVelocity(VelocityTask):
     control range +-0.4, and the control cost is charged on that control, as v4 charges
     `data.ctrl`. Healthy while `qpos[2]` lies in `healthy_z_range` (open).
 
-    Gymnasium's humanoid.xml asks for MuJoCo's PGS solver, which MJX lacks: MJX runs Newton
-    (see `solver_iterations`); the reference on MuJoCo C keeps PGS.
+    Gymnasium's humanoid.xml asks for MuJoCo's PGS solver, which MJX lacks: MJX runs Newton,
+    4 iterations and 8 line-search iterations (on MuJoCo C, Newton at 4 / 8 is its converged
+    solution, 1.4e-5 from PGS's after 10 steps); the reference on MuJoCo C keeps PGS.
     """
 
     reset_noise_scale: float = 1e-2

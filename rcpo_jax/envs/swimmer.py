@@ -16,8 +16,9 @@ class SwimmerVelocity(VelocityTask):
     """Swimmer-v4: observes `qpos[2:]` and `qvel` (8); cost 1 where vx > 0.2282 (v1's signed x).
 
     No healthy reward and no termination: episodes end only at the time limit. The velocity
-    is the front tip's (`qpos[0:2]`), as v4's info reports it. Solver: see
-    `solver_iterations`.
+    is the front tip's (`qpos[0:2]`), as v4's info reports it. Solver: 4 Newton iterations,
+    8 line-search iterations (MuJoCo C's trajectory exactly on MuJoCo C; MJX's float32
+    parity in docs/velocity-suite.md).
     """
 
     frame_skip: int = 4

@@ -13,7 +13,9 @@ class Walker2dVelocity(PlanarVelocityTask):
     """Walker2d-v4: 17 observations, 6 actions; cost 1 where the x-velocity exceeds 2.3415.
 
     The model is Gymnasium's `walker2d.xml` (v4's; v5 has a file of its own). Solver: 4
-    Newton iterations, 8 line-search iterations (parity in docs/velocity-suite.md).
+    Newton iterations, 8 line-search iterations; on MuJoCo C they give the XML solver's
+    trajectory exactly, where 2 / 4 is 2.0 off after 10 steps; MJX's float32 parity is in
+    docs/velocity-suite.md.
     """
 
     healthy_z_range: tuple[float, float] = (0.8, 2.0)
