@@ -1,6 +1,6 @@
 """Throughput side by side, one process, one device: raw MJX, rcpo_jax, Brax PPO, CartPole peer.
 
-    python -m benchmarks.throughput [--sections cartpole halfcheetah brax]
+    python -m benchmarks.throughput [--sections cartpole halfcheetah brax velocity]
         [--members 1 8 32 128] [--envs-per-member 256] [--updates 4]
 
 - halfcheetah: for each sweep size M, raw MJX steps/s of this library's `halfcheetah` env at
@@ -12,6 +12,9 @@
   one member (default 8 x 256 = 2048 envs), against our sweep of that total batch and our
   single run with that many envs. brax 0.14.2 calls `jax.device_put_replicated`, which
   jax 0.11 removed: on one device a shim that stacks a leading axis of 1 stands in for it.
+- velocity: for each env of the Safety-Gymnasium velocity suite, raw MJX steps/s and
+  rcpo_jax training steps/s of its `<env>-velocity-fast` preset, all at one size
+  (`--velocity-envs` x `--velocity-steps`); not run by default (`--sections velocity`).
 - cartpole: rcpo_jax against the PureJaxRL-style peer in peer_ppo.py on gymnax CartPole-v1,
   same env count, steps, epochs, minibatches and network, for 1 and 8 seeds
   (`--cartpole-members`).
@@ -119,6 +122,46 @@ def halfcheetah_section(args) -> list[dict]:
     one = rows[0]["train_sps"]
     for row in rows:
         row["scaling_vs_1_member"] = row["train_sps"] / one
+    return rows
+
+
+def velocity_section(args) -> list[dict]:
+    """Raw MJX and training steps/s of each velocity-suite env, at one size for all.
+
+    Raw: `--velocity-envs` envs, random actions, `--velocity-steps` steps per timed chunk.
+    Training: the env's `<env>-velocity-fast` preset (halfcheetah's too) resized to
+    `--velocity-envs` envs x `--velocity-steps` steps per rollout, `--updates` per chunk.
+    """
+    rows = []
+    num_envs, num_steps = args.velocity_envs, args.velocity_steps
+    for name in args.velocity_names:
+        env = rcpo_jax.envs.make(name)
+        raw = raw_env_sps(name, num_envs, num_steps, args.repeats)
+        preset = name.replace("_velocity", "-velocity-fast")
+        config = rcpo_jax.Config.preset(
+            preset,
+            num_envs=num_envs,
+            num_steps=num_steps,
+            num_minibatches=min(rcpo_jax.Config.preset(preset).num_minibatches, 8),
+        )
+        ours = train_sps(config, 1, args.updates, args.repeats)
+        rows.append(
+            {
+                "what": f"{name} {num_envs} envs",
+                "env": name,
+                "obs_size": env.observation_size,
+                "action_size": env.action_size,
+                "num_envs": num_envs,
+                "raw_mjx_sps": raw["steps_per_s"],
+                "raw_ms_per_step": raw["ms_per_step"],
+                "raw_compile_s": raw["compile_s"],
+                "train_preset": preset,
+                "train_sps": ours["steps_per_s"],
+                "train_compile_s": ours["compile_s"],
+                "train_over_raw": ours["steps_per_s"] / raw["steps_per_s"],
+            }
+        )
+        print(table(rows[-1:], list(rows[-1])), flush=True)
     return rows
 
 
@@ -267,6 +310,9 @@ def main() -> None:
     parser.add_argument("--cartpole-members", type=int, nargs="+", default=[1, 8])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--brax-envs", type=int, default=None, help="default: 8 x envs/member")
+    parser.add_argument("--velocity-names", nargs="+", default=list(rcpo_jax.envs.VELOCITY_SUITE))
+    parser.add_argument("--velocity-envs", type=int, default=32)
+    parser.add_argument("--velocity-steps", type=int, default=64)
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
 
@@ -290,6 +336,9 @@ def main() -> None:
         save()
     if "halfcheetah" in args.sections:
         results["halfcheetah"] = halfcheetah_section(args)
+        save()
+    if "velocity" in args.sections:
+        results["velocity"] = velocity_section(args)
         save()
     if "brax" in args.sections:
         results["brax"] = brax_section(args, args.brax_envs or 8 * args.envs_per_member)
