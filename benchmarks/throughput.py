@@ -1,6 +1,6 @@
 """How fast is it? Side by side, one process, one device: raw MJX, rcpo_jax, Brax PPO, the peer.
 
-    python -m benchmarks.throughput [--sections cartpole halfcheetah brax]
+    python -m benchmarks.throughput [--sections cartpole halfcheetah brax velocity]
         [--members 1 8 32 128] [--envs-per-member 256] [--updates 4]
         [--cartpole-members 1 8 64]
 
@@ -16,6 +16,9 @@
 - cartpole: rcpo_jax's CartPole defaults as sweeps of `--cartpole-members` members, and
   beside them (where gymnax is installed) the PureJaxRL-style peer in peer_ppo.py on gymnax
   CartPole-v1, same env count, steps, epochs, minibatches and network.
+- velocity: for each env of the Safety-Gymnasium velocity suite, raw MJX steps/s and
+  rcpo_jax training steps/s of its `<env>-velocity-fast` preset, all at one size
+  (`--velocity-envs` x `--velocity-steps`); not run by default (`--sections velocity`).
 
 Every number: compile apart (the Result's AOT compile, or the first timed block for Brax and
 the peer), one warm-up chunk, then the median of `--repeats` timed chunks (rcpo_jax's timed
@@ -112,6 +115,46 @@ def halfcheetah_section(args) -> list[dict]:
     one = rows[0]["train_sps"]
     for row in rows:
         row["scaling_vs_1_member"] = row["train_sps"] / one
+    return rows
+
+
+def velocity_section(args) -> list[dict]:
+    """Raw MJX and training steps/s of each velocity-suite env, at one size for all.
+
+    Raw: `--velocity-envs` envs, random actions, `--velocity-steps` steps per timed chunk.
+    Training: the env's `<env>-velocity-fast` preset (halfcheetah's too) resized to
+    `--velocity-envs` envs x `--velocity-steps` steps per rollout, `--updates` per chunk.
+    """
+    rows = []
+    num_envs, num_steps = args.velocity_envs, args.velocity_steps
+    for name in args.velocity_names:
+        env = rcpo_jax.envs.make(name)
+        raw = raw_env_sps(name, num_envs, num_steps, args.repeats)
+        preset = name.replace("_velocity", "-velocity-fast")
+        config = rcpo_jax.Config.preset(
+            preset,
+            num_envs=num_envs,
+            num_steps=num_steps,
+            num_minibatches=min(rcpo_jax.Config.preset(preset).num_minibatches, 8),
+        )
+        ours = sweep_rate(config, 1, args.updates, args.repeats)
+        rows.append(
+            {
+                "what": f"{name} {num_envs} envs",
+                "env": name,
+                "obs_size": env.observation_size,
+                "action_size": env.action_size,
+                "num_envs": num_envs,
+                "raw_mjx_sps": raw["steps_per_s"],
+                "raw_ms_per_step": raw["ms_per_step"],
+                "raw_compile_s": raw["compile_s"],
+                "train_preset": preset,
+                "train_sps": ours["steps_per_s"],
+                "train_compile_s": ours["compile_s"],
+                "train_over_raw": ours["steps_per_s"] / raw["steps_per_s"],
+            }
+        )
+        print(table(rows[-1:], list(rows[-1])), flush=True)
     return rows
 
 
@@ -253,12 +296,14 @@ SECTIONS = {
     "cartpole": cartpole_section,
     "halfcheetah": halfcheetah_section,
     "brax": lambda args: brax_section(args, args.brax_envs or 8 * args.envs_per_member),
+    "velocity": velocity_section,
 }
+DEFAULT_SECTIONS = ["cartpole", "halfcheetah", "brax"]
 
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--sections", nargs="+", default=list(SECTIONS), choices=list(SECTIONS))
+    p.add_argument("--sections", nargs="+", default=DEFAULT_SECTIONS, choices=list(SECTIONS))
     p.add_argument("--members", type=int, nargs="+", default=[1, 8, 32, 128])
     p.add_argument("--envs-per-member", type=int, default=256)
     p.add_argument("--updates", type=int, default=4, help="updates per timed chunk")
@@ -266,6 +311,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--cartpole-members", type=int, nargs="+", default=[1, 8])
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--brax-envs", type=int, default=None, help="default: 8 x envs/member")
+    p.add_argument("--velocity-names", nargs="+", default=list(rcpo_jax.envs.VELOCITY_SUITE))
+    p.add_argument("--velocity-envs", type=int, default=32)
+    p.add_argument("--velocity-steps", type=int, default=64)
     p.add_argument("--out", default=None)
     return p
 
