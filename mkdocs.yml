@@ -20,6 +20,7 @@ nav:
   - Command line: cli.md
   - Config fields: config.md
   - Environments and costs: environments.md
+  - The velocity suite: velocity-suite.md
   - Your own environment: own-env.md
   - Long runs: long-runs.md
   - Results: results.md
