@@ -107,7 +107,8 @@ def test_ppo_lag_lambda_rises_while_the_velocity_limit_is_violated():
 # Two policies that move, with different gaits and costs, from the committed CPU learning run
 # (benchmarks/results/learning-halfcheetah-seed-cpu-20261215T041856-policies): member 4
 # (fixed lambda 0.1) and member 8 (RCPO, lambda learned at lr 0.02, meeting the 0.25 torque
-# limit). benchmarks/reference_gap.py (retired; `git show 0a83608:benchmarks/reference_gap.py`) measured them over 10 episodes
+# limit). benchmarks/reference_gap.py (retired: `git show 0a83608:benchmarks/reference_gap.py`)
+# measured them over 10 episodes
 # (benchmarks/results/reference_gap-cpu-20261215T054523.json): MJX 4,802 +- 44 vs MuJoCo C
 # 4,809 +- 32 (0.14%), MJX 3,859 +- 23 vs MuJoCo C 3,857 +- 55 (0.07%); per-step torque
 # costs within 2e-4 and 8e-4. This test's 8 episodes per simulator measured (2-core CPU,
