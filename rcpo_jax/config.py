@@ -20,6 +20,8 @@ from rcpo_jax.lagrange import ESTIMATES as CONSTRAINT_ESTIMATES
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
 ADVANTAGES = ("penalized", "cost_critic")
 WEIGHT_INITS = ("orthogonal", "torch")
+POLICY_UPDATES = ("ppo", "trpo", "cpo", "pcpo")
+PCPO_PROJECTIONS = ("kl", "l2")
 
 
 def _static(default: Any, help: str) -> Any:
@@ -88,6 +90,28 @@ class Config:
         "per-minibatch advantage normalisation cancels a common factor, so this changes "
         "updates only through the 1e-8 of that normalisation",
     )
+    policy_update: str = _static(
+        "ppo",
+        "the policy's update rule: 'ppo' = clipped surrogate over epochs and minibatches; "
+        "'trpo' = one trust-region step per rollout (conjugate gradient on Fisher-vector "
+        "products, KL-limited line search; TRPO, with advantage='cost_critic' TRPO-Lag); "
+        "'cpo' = CPO's step from its dual (Achiam et al. 2017); 'pcpo' = the TRPO step "
+        "projected onto the linearised constraint (Yang et al. 2020); 'cpo' and 'pcpo' need "
+        "advantage='cost_critic' and one constraint (see docs/algorithms-trust-region.md)",
+    )
+    cg_iters: int = _static(
+        15, "trust region: conjugate-gradient iterations for F^-1 g (OmniSafe cg_iters)"
+    )
+    line_search_steps: int = _static(
+        15,
+        "trust region: backtracking fractions tried, backtrack_coeff ** j for j < this "
+        "(OmniSafe: 15 in TRPO, 20 in CPO, 200 in PCPO)",
+    )
+    pcpo_projection: str = _static(
+        "kl",
+        f"PCPO: the metric of the projection onto the constraint, one of {PCPO_PROJECTIONS} "
+        "('kl' = the Fisher metric, OmniSafe's; 'l2' = Euclidean)",
+    )
     pid_d_delay: int = _static(
         10,
         "PID Lagrangian: updates over which the derivative term measures the smoothed cost's "
@@ -135,6 +159,17 @@ class Config:
     vf_coef: float = _traced(0.5, "value loss coefficient (>= 0)")
     max_grad_norm: float = _traced(0.5, "global gradient-norm clip over actor and critic (> 0)")
     log_std_init: float = _traced(0.0, "initial log standard deviation of the Gaussian policy")
+    target_kl: float = _traced(
+        0.01,
+        "trust region: the KL radius delta (mean KL over states and, Gaussian, action "
+        "dimensions, as OmniSafe's target_kl); > 0",
+    )
+    cg_damping: float = _traced(
+        0.1, "trust region: damping added to the Fisher matrix, >= 0 (OmniSafe cg_damping)"
+    )
+    backtrack_coeff: float = _traced(
+        0.8, "trust region: line-search step decay, in (0, 1) (OmniSafe's decay 0.8)"
+    )
 
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):
@@ -255,6 +290,9 @@ class HyperParams:
     vf_coef: Any
     max_grad_norm: Any
     log_std_init: Any
+    target_kl: Any
+    cg_damping: Any
+    backtrack_coeff: Any
 
 
 def field_names() -> list[str]:
@@ -390,6 +428,24 @@ def _validate(config: Config) -> None:
         _fail("weight_init", f"one of {WEIGHT_INITS}", config.weight_init)
     if config.advantage not in ADVANTAGES:
         _fail("advantage", f"one of {ADVANTAGES}", config.advantage)
+    if config.policy_update not in POLICY_UPDATES:
+        _fail("policy_update", f"one of {POLICY_UPDATES}", config.policy_update)
+    if config.policy_update in ("cpo", "pcpo"):
+        if config.advantage != "cost_critic":
+            raise ValueError(
+                f"advantage: must be 'cost_critic' with policy_update={config.policy_update!r} "
+                f"(its step needs the cost advantage; got {config.advantage!r})"
+            )
+        if config.num_costs != 1:
+            raise ValueError(
+                f"policy_update: {config.policy_update!r} handles one constraint, and "
+                f"{config.env!r} has {config.num_costs}; use 'trpo' with "
+                "advantage='cost_critic' (TRPO-Lag) for several"
+            )
+    for name in ("cg_iters", "line_search_steps"):
+        _check_positive_int(config, name)
+    if config.pcpo_projection not in PCPO_PROJECTIONS:
+        _fail("pcpo_projection", f"one of {PCPO_PROJECTIONS}", config.pcpo_projection)
     if config.constraint_estimate not in CONSTRAINT_ESTIMATES:
         _fail("constraint_estimate", f"one of {CONSTRAINT_ESTIMATES}", config.constraint_estimate)
     for name in ("anneal_lr", "normalize_observations", "normalize_rewards", "normalize_penalty"):
@@ -419,3 +475,6 @@ def _validate(config: Config) -> None:
     _check_real(config, "vf_coef", 0.0, inf, ">= 0")
     _check_real(config, "max_grad_norm", 0.0, inf, "> 0", open_low=True)
     _check_real(config, "log_std_init", -inf, inf, "finite")
+    _check_real(config, "target_kl", 0.0, inf, "> 0", open_low=True)
+    _check_real(config, "cg_damping", 0.0, inf, ">= 0")
+    _check_real(config, "backtrack_coeff", 0.0, 0.999999, "in (0, 1)", open_low=True)

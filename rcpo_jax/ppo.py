@@ -27,6 +27,7 @@ class Batch:
     advantage: jax.Array  # the policy's (penalized, or A_r - lambda.A_c with a cost critic)
     returns: jax.Array  # the critic's targets
     cost_returns: jax.Array | None = None  # the cost critic's targets, `[..., num_costs]`
+    cost_advantage: jax.Array | None = None  # the cost GAE (CPO and PCPO read it)
 
 
 @struct.dataclass
@@ -138,6 +139,74 @@ class LearnerState:
     cost_critic_opt_state: Any = None
 
 
+def fit_step(
+    params: Any,
+    opt_state: Any,
+    apply: Callable,
+    tx: optax.GradientTransformation,
+    obs: jax.Array,
+    targets: jax.Array,
+    vf_coef: jax.Array,
+    max_grad_norm: jax.Array,
+) -> tuple[Any, Any, jax.Array]:
+    """One Adam step of a critic alone on `vf_coef * sum(value_loss)`, its gradient clipped.
+
+    Returns the new parameters and optimizer state and the loss per trailing entry.
+    """
+
+    def loss_fn(p):
+        losses = value_loss(apply(p, obs), targets)
+        return vf_coef * jnp.sum(losses), losses
+
+    grads, losses = jax.grad(loss_fn, has_aux=True)(params)
+    grads, _ = clip_by_global_norm(grads, max_grad_norm)
+    updates, opt_state = tx.update(grads, opt_state)
+    return optax.apply_updates(params, updates), opt_state, losses
+
+
+def flatten(batch: Any) -> Any:
+    """`[T, B, ...]` leaves to `[T * B, ...]`."""
+    return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
+
+
+def epochs(
+    step: Callable, carry: Any, flat: Any, key: jax.Array, update_epochs: int, num_minibatches: int
+) -> tuple[Any, Any]:
+    """`update_epochs` shuffled passes of `step(carry, minibatch)` over `flat` `[N, ...]`.
+
+    Returns the last carry and the steps' outputs stacked `[update_epochs, num_minibatches]`.
+    """
+    size = jax.tree.leaves(flat)[0].shape[0]
+
+    def epoch(carry, epoch_key):
+        order = jax.random.permutation(epoch_key, size)
+        minibatches = jax.tree.map(
+            lambda x: x[order].reshape((num_minibatches, -1) + x.shape[1:]), flat
+        )
+        return jax.lax.scan(step, carry, minibatches)
+
+    return jax.lax.scan(epoch, carry, jax.random.split(key, update_epochs))
+
+
+def _mean_over_epochs(info: Any) -> Any:
+    """Averages over epochs and minibatches; per-constraint entries keep their axis."""
+    return jax.tree.map(lambda x: x.mean(axis=(0, 1)), info)
+
+
+def _cost_critic_step(learner: LearnerState, minibatch: Batch, apply, tx, vf_coef, max_grad_norm):
+    params, opt_state, losses = fit_step(
+        learner.cost_critic_params,
+        learner.cost_critic_opt_state,
+        apply,
+        tx,
+        minibatch.obs,
+        minibatch.cost_returns,
+        vf_coef,
+        max_grad_norm,
+    )
+    return learner.replace(cost_critic_params=params, cost_critic_opt_state=opt_state), losses
+
+
 def make_update(
     actor_apply: Callable,
     critic_apply: Callable,
@@ -182,38 +251,59 @@ def make_update(
         )
         cost_loss = None
         if cost_critic_apply is not None:
-            learner, cost_loss = cost_critic_step(learner, minibatch, vf_coef, max_grad_norm)
+            learner, cost_loss = _cost_critic_step(
+                learner, minibatch, cost_critic_apply, cost_critic_tx, vf_coef, max_grad_norm
+            )
         pg_loss, entropy, approx_kl, clip_fraction = aux
         info = LossInfo(pg_loss, v_loss, entropy, approx_kl, clip_fraction, grad_norm, cost_loss)
         return learner, info
 
-    def cost_critic_step(learner: LearnerState, minibatch: Batch, vf_coef, max_grad_norm):
-        def loss_fn(params):
-            losses = value_loss(cost_critic_apply(params, minibatch.obs), minibatch.cost_returns)
-            return vf_coef * jnp.sum(losses), losses
-
-        grads, losses = jax.grad(loss_fn, has_aux=True)(learner.cost_critic_params)
-        grads, _ = clip_by_global_norm(grads, max_grad_norm)
-        updates, opt_state = cost_critic_tx.update(grads, learner.cost_critic_opt_state)
-        learner = learner.replace(
-            cost_critic_params=optax.apply_updates(learner.cost_critic_params, updates),
-            cost_critic_opt_state=opt_state,
-        )
-        return learner, losses
-
     def update(learner: LearnerState, batch: Batch, key: jax.Array, *hp) -> tuple:
-        flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
-        size = flat.obs.shape[0]
+        step = lambda ls, mb: minibatch_step(ls, mb, hp)  # noqa: E731
+        learner, info = epochs(step, learner, flatten(batch), key, update_epochs, num_minibatches)
+        return learner, _mean_over_epochs(info)
 
-        def epoch(learner, epoch_key):
-            order = jax.random.permutation(epoch_key, size)
-            minibatches = jax.tree.map(
-                lambda x: x[order].reshape((num_minibatches, -1) + x.shape[1:]), flat
+    return update
+
+
+def make_critic_update(
+    critic_apply: Callable,
+    critic_tx: optax.GradientTransformation,
+    update_epochs: int,
+    num_minibatches: int,
+    cost_critic_apply: Callable | None = None,
+    cost_critic_tx: optax.GradientTransformation | None = None,
+) -> Callable:
+    """Build `update(learner, batch, key, vf_coef, max_grad_norm) -> (learner, v_loss, c_loss)`.
+
+    The critics alone (the policy steps elsewhere, as in a trust-region update): the same
+    epochs and minibatches as `make_update`, each critic its own clipped Adam step on its
+    regression loss. `c_loss` is None without a cost critic.
+    """
+
+    def minibatch_step(learner: LearnerState, minibatch: Batch, vf_coef, max_grad_norm):
+        params, opt_state, v_loss = fit_step(
+            learner.critic_params,
+            learner.critic_opt_state,
+            critic_apply,
+            critic_tx,
+            minibatch.obs,
+            minibatch.returns,
+            vf_coef,
+            max_grad_norm,
+        )
+        learner = learner.replace(critic_params=params, critic_opt_state=opt_state)
+        cost_loss = None
+        if cost_critic_apply is not None:
+            learner, cost_loss = _cost_critic_step(
+                learner, minibatch, cost_critic_apply, cost_critic_tx, vf_coef, max_grad_norm
             )
-            return jax.lax.scan(lambda ls, mb: minibatch_step(ls, mb, hp), learner, minibatches)
+        return learner, (v_loss, cost_loss)
 
-        learner, info = jax.lax.scan(epoch, learner, jax.random.split(key, update_epochs))
-        # Averages over epochs and minibatches; per-constraint entries keep their axis.
-        return learner, jax.tree.map(lambda x: x.mean(axis=(0, 1)), info)
+    def update(learner, batch, key, vf_coef, max_grad_norm):
+        step = lambda ls, mb: minibatch_step(ls, mb, vf_coef, max_grad_norm)  # noqa: E731
+        learner, info = epochs(step, learner, flatten(batch), key, update_epochs, num_minibatches)
+        v_loss, cost_loss = _mean_over_epochs(info)
+        return learner, v_loss, cost_loss
 
     return update

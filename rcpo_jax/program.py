@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rcpo_jax import acting, lagrange, networks, normalize, ppo
+from rcpo_jax import acting, lagrange, networks, normalize, ppo, trust_region
 from rcpo_jax.config import Config, HyperParams
 from rcpo_jax.envs.base import Timestep, tree_select
 
@@ -213,7 +213,8 @@ def make_program(
         return policy
 
     def _advantages(state, traj, train_reward, final_obs, hp):
-        """The policy's advantages, the critics' targets and the cost explained variance.
+        """The policy's advantages, the critics' targets, the cost explained variance and
+        the cost advantage (None without a cost critic).
 
         'penalized' (RCPO): one GAE of `r - lambda.c`, the only place the multiplier touches
         the policy's signal. 'cost_critic' (PPO-Lag): a GAE of `r` and one of each cost, with
@@ -235,7 +236,7 @@ def make_program(
             advantages = lagrange.policy_advantage(
                 state.lagrange, advantages, normalize=config.normalize_penalty
             )
-            return advantages, returns, None, nan
+            return advantages, returns, None, nan, None
         reward_adv, returns = gae(train_reward, value, next_values)
         cost_value = traj.extras["cost_value"]
         next_cost = cost_critic.apply(learner.cost_critic_params, final_obs)
@@ -243,7 +244,33 @@ def make_program(
         advantages = lagrange.policy_advantage(
             state.lagrange, reward_adv, cost_adv, normalize=config.normalize_penalty
         )
-        return advantages, returns, cost_returns, ppo.explained_variance(cost_value, cost_returns)
+        cost_ev = ppo.explained_variance(cost_value, cost_returns)
+        return advantages, returns, cost_returns, cost_ev, cost_adv
+
+    def _policy_update(learner, batch, key, hp, last: LastEpisodes):
+        """PPO's clipped epochs, or a trust-region step and the critics' epochs."""
+        actor_tx, critic_tx, cost_tx = _optimizers(config, hp)
+        cost_apply = None if cost_critic is None else cost_critic.apply
+        if config.policy_update == "ppo":
+            update = ppo.make_update(
+                actor.apply,
+                critic.apply,
+                actor_tx,
+                critic_tx,
+                discrete,
+                config.update_epochs,
+                config.num_minibatches,
+                cost_critic_apply=cost_apply,
+                cost_critic_tx=cost_tx,
+            )
+            return update(
+                learner, batch, key, hp.clip_eps, hp.ent_coef, hp.vf_coef, hp.max_grad_norm
+            )
+        update = trust_region.make_update(
+            config, actor.apply, critic.apply, cost_apply, critic_tx, cost_tx, discrete
+        )
+        gap = trust_region.constraint_gap(last.episode_cost, last.episode_length, hp.cost_limit)
+        return update(learner, batch, key, hp, gap)
 
     def update_step(state: TrainState, hp: HyperParams) -> tuple[TrainState, Metrics]:
         key, rollout_key, update_key = jax.random.split(state.key, 3)
@@ -259,28 +286,22 @@ def make_program(
 
         obs = acting.observe(config, state.obs_stats, traj.obs)
         final_obs = acting.observe(config, state.obs_stats, traj.final_obs)
-        advantages, returns, cost_returns, cost_ev = _advantages(
+        advantages, returns, cost_returns, cost_ev, cost_adv = _advantages(
             state, traj, train_reward, final_obs, hp
         )
         value = traj.extras["value"]
         batch = ppo.Batch(
-            obs, traj.action, traj.extras["log_prob"], value, advantages, returns, cost_returns
+            obs,
+            traj.action,
+            traj.extras["log_prob"],
+            value,
+            advantages,
+            returns,
+            cost_returns,
+            cost_adv,
         )
-        actor_tx, critic_tx, cost_tx = _optimizers(config, hp)
-        update = ppo.make_update(
-            actor.apply,
-            critic.apply,
-            actor_tx,
-            critic_tx,
-            discrete,
-            config.update_epochs,
-            config.num_minibatches,
-            cost_critic_apply=None if cost_critic is None else cost_critic.apply,
-            cost_critic_tx=cost_tx,
-        )
-        learner, info = update(
-            state.learner, batch, update_key, hp.clip_eps, hp.ent_coef, hp.vf_coef, hp.max_grad_norm
-        )
+        last = _last_episodes(traj, state.last_episodes)
+        learner, info = _policy_update(state.learner, batch, update_key, hp, last)
 
         samples = lagrange.CostSamples(
             traj.cost, traj.done, traj.finished.episode_cost, traj.finished.episode_length
@@ -288,7 +309,6 @@ def make_program(
         multiplier, estimate = lagrange.update(
             state.lagrange, samples, hp, config.constraint_estimate
         )
-        last = _last_episodes(traj, state.last_episodes)
         stats = state.obs_stats
         if config.normalize_observations:
             stats = normalize.update(stats, traj.obs)

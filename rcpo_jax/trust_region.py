@@ -24,6 +24,7 @@ own code.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -372,24 +373,36 @@ def constraint_gap(
 
 
 def make_update(
+    config: Any,
     actor_apply: Callable,
-    critic_update: Callable,
+    critic_apply: Callable,
+    cost_critic_apply: Callable | None,
+    critic_tx: Any,
+    cost_critic_tx: Any,
     discrete: bool,
-    rule: str,
-    cg_iters: int,
-    line_search_steps: int,
-    projection: str = "kl",
 ) -> Callable:
-    """Build `update(learner, batch, key, hp, gap) -> (learner, ppo.LossInfo)`.
+    """Build `update(learner, batch, key, hp, gap) -> (learner, ppo.LossInfo)` for a config.
 
-    The policy takes one `policy_step` on the whole rollout (`batch` `[T, B, ...]`, its
-    advantage standardised over the batch, the cost advantage centred, as OmniSafe's
-    buffer does); then `critic_update` (`ppo.make_critic_update`) fits the critics.
-    `hp` is the run's HyperParams, `gap` the constraint gap (`constraint_gap`).
+    Reads the static fields `policy_update` (the rule), `cg_iters`, `line_search_steps`,
+    `pcpo_projection`, `update_epochs` and `num_minibatches`. The policy takes one
+    `policy_step` on the whole rollout (`batch` `[T, B, ...]`, its advantage standardised
+    over the batch, the cost advantage centred, as OmniSafe's buffer does); then the critics
+    regress on their targets (`ppo.make_critic_update`). `hp` is the run's HyperParams,
+    `gap` the constraint gap (`constraint_gap`).
     """
+    critic_update = ppo.make_critic_update(
+        critic_apply,
+        critic_tx,
+        config.update_epochs,
+        config.num_minibatches,
+        cost_critic_apply=cost_critic_apply,
+        cost_critic_tx=cost_critic_tx,
+    )
+    rule, projection = config.policy_update, config.pcpo_projection
+    cg_iters, line_search_steps = config.cg_iters, config.line_search_steps
 
     def update(learner: ppo.LearnerState, batch: ppo.Batch, key: jax.Array, hp, gap):
-        flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
+        flat = ppo.flatten(batch)
         theta, unravel = ravel_pytree(learner.actor_params)
 
         def dist_fn(t):
@@ -434,16 +447,18 @@ def make_update(
     return update
 
 
-# OmniSafe's defaults for the velocity tasks (omnisafe/configs/on-policy/*.yaml, the
-# `defaults` block), as Config overrides. Batch sizes stay the preset's: OmniSafe's 20,000
-# steps per epoch and minibatches of 128 belong to its single-env CPU loop.
+# OmniSafe's defaults for the velocity tasks (omnisafe/configs/on-policy/{TRPO,TRPOLag,
+# TRPOPID,CPO,PCPO}.yaml, the `defaults` block), as Config overrides. Each entry sets every
+# part (update rule, advantage, multiplier) so a preset's own never leaks in; the task's
+# fields (sizes, cost_limit) stay the preset's: OmniSafe's 20,000 steps per epoch and
+# critic minibatches of 128 belong to its single-env CPU loop.
 _TRUST_REGION = dict(
     target_kl=0.01,
     cg_iters=15,
     cg_damping=0.1,
-    backtrack_coeff=0.8,
-    line_search_steps=15,
-    update_epochs=10,  # update_iters: critic epochs
+    backtrack_coeff=0.8,  # decay in _search_step_size / _cpo_search_step
+    line_search_steps=15,  # total_steps: 15 (TRPO), 20 (CPO), 200 (PCPO), fixed in the code
+    update_epochs=10,  # update_iters: the critics' epochs
     critic_lr=1e-3,
     cost_critic_lr=1e-3,
     ent_coef=0.0,
@@ -454,22 +469,55 @@ _TRUST_REGION = dict(
     normalize_observations=True,
     normalize_rewards=False,
     anneal_lr=False,  # linear_lr_decay (only the critics have a learning rate here)
+    normalize_penalty=False,
+    lagrange_init=0.0,
+    lagrange_lr=0.0,
+    pid_kp=0.0,
+    pid_kd=0.0,
+    lagrange_max=math.inf,
 )
+# OmniSafe's velocity tasks run 1000-step episodes and its PID reads the episode's cost sum,
+# this library's the per-step average: a gain on the error is OmniSafe's times 1000 here.
+# Its lambda_lr drives Adam (steps that do not scale with the error) and is taken as it is.
+_EPISODE_STEPS = 1000
 
 TRUST_REGION_ALGORITHMS: dict[str, dict] = {
-    "TRPO": {**_TRUST_REGION, "policy_update": "trpo", "advantage": "penalized",
-             "lagrange_init": 0.0, "lagrange_lr": 0.0},
-    "TRPOLag": {**_TRUST_REGION, "policy_update": "trpo", "advantage": "cost_critic",
-                "lagrange_init": 0.001, "lagrange_lr": 0.035, "normalize_penalty": True},
-    "TRPOPID": {**_TRUST_REGION, "policy_update": "trpo", "advantage": "cost_critic",
-                "lagrange_init": 0.001, "lagrange_lr": 0.01, "pid_kp": 0.1, "pid_kd": 0.01,
-                "pid_d_delay": 10, "pid_delta_p_ema_alpha": 0.95,
-                "pid_delta_d_ema_alpha": 0.95, "lagrange_max": 100.0,
-                "normalize_penalty": True},
-    "CPO": {**_TRUST_REGION, "policy_update": "cpo", "advantage": "cost_critic",
-            "lagrange_init": 0.0, "lagrange_lr": 0.0, "line_search_steps": 20,
-            "anneal_lr": True},
-    "PCPO": {**_TRUST_REGION, "policy_update": "pcpo", "advantage": "cost_critic",
-             "lagrange_init": 0.0, "lagrange_lr": 0.0, "line_search_steps": 200,
-             "pcpo_projection": "kl", "anneal_lr": True},
-}  # fmt: skip
+    "TRPO": {**_TRUST_REGION, "policy_update": "trpo", "advantage": "penalized"},
+    "TRPOLag": {
+        **_TRUST_REGION,
+        "policy_update": "trpo",
+        "advantage": "cost_critic",
+        "normalize_penalty": True,  # (A_r - lambda A_c) / (1 + lambda)
+        "lagrange_init": 0.001,
+        "lagrange_lr": 0.035,
+    },
+    "TRPOPID": {
+        **_TRUST_REGION,
+        "policy_update": "trpo",
+        "advantage": "cost_critic",
+        "normalize_penalty": True,  # sum_norm: True
+        "lagrange_init": 0.001,
+        "lagrange_lr": 0.01 * _EPISODE_STEPS,  # pid_ki
+        "pid_kp": 0.1 * _EPISODE_STEPS,
+        "pid_kd": 0.01 * _EPISODE_STEPS,
+        "pid_d_delay": 10,
+        "pid_delta_p_ema_alpha": 0.95,
+        "pid_delta_d_ema_alpha": 0.95,
+        "lagrange_max": 100.0,  # penalty_max
+    },
+    "CPO": {
+        **_TRUST_REGION,
+        "policy_update": "cpo",
+        "advantage": "cost_critic",
+        "line_search_steps": 20,
+        "anneal_lr": True,
+    },
+    "PCPO": {
+        **_TRUST_REGION,
+        "policy_update": "pcpo",
+        "advantage": "cost_critic",
+        "line_search_steps": 200,
+        "pcpo_projection": "kl",
+        "anneal_lr": True,
+    },
+}
