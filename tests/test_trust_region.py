@@ -1,7 +1,10 @@
 """The trust-region step (TRPO, TRPO-Lag, CPO, PCPO): CG, the Fisher-vector product, the line
 search, CPO's dual and PCPO's projection against numpy transcriptions, and training runs."""
 
+import dataclasses
+import functools
 import math
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -9,7 +12,10 @@ import numpy as np
 import pytest
 from jax.flatten_util import ravel_pytree
 
-from rcpo_jax import networks, trust_region
+import rcpo_jax
+from rcpo_jax import Config, envs, networks, trust_region
+from rcpo_jax.envs.cartpole import CartPole
+from rcpo_jax.trust_region import TRUST_REGION_ALGORITHMS
 
 DELTA = 0.01
 
@@ -390,3 +396,139 @@ def test_constraint_gap_in_episode_units():
     assert float(gap) == pytest.approx(5.0, rel=1e-5)
     # No finished episode yet (NaN means): on the boundary.
     assert float(trust_region.constraint_gap(jnp.nan, jnp.nan, jnp.float32(0.025))) == 0.0
+
+
+# --- Training: the trust-region rules inside the compiled program. -------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class _RightPushCost(CartPole):
+    """CartPole with a binary cost: 1 for each push to the right.
+
+    Balancing pushes both ways about equally, so plain TRPO pays about half its steps,
+    whatever side the cart drifts to; a limit of 0.3 binds (fewer right pushes drive the
+    cart off to the left: a real trade against the reward) and is checkable in seconds."""
+
+    default_cost_limit: ClassVar[float] = 0.3
+
+    def transition(self, env_state, action):
+        state, obs, reward, _, terminated = super().transition(env_state, action)
+        return state, obs, reward, (action == 1).astype(jnp.float32), terminated
+
+
+if "test_right_push_cost" not in envs.names():
+    envs.register("test_right_push_cost", _RightPushCost)
+
+LIMIT = 0.3
+TINY = dict(
+    env="test_right_push_cost",
+    total_timesteps=8 * 64 * 30,
+    num_envs=8,
+    num_steps=64,
+    num_minibatches=2,
+    update_epochs=2,
+    cost_limit=LIMIT,
+)
+
+
+def _config(name, **changes):
+    return Config().replace(**TRUST_REGION_ALGORITHMS[name]).replace(**{**TINY, **changes})
+
+
+@functools.cache
+def _run(name, **changes):
+    return rcpo_jax.train(_config(name, **changes))
+
+
+def test_config_validates_the_trust_region_fields():
+    with pytest.raises(ValueError, match=r"policy_update: must be one of \('ppo', 'trpo'"):
+        Config(policy_update="npg")
+    with pytest.raises(ValueError, match="advantage: must be 'cost_critic' with policy_update"):
+        Config(policy_update="cpo")
+    with pytest.raises(ValueError, match="policy_update: 'pcpo' handles one constraint"):
+        Config(env="cartpole_position_angle", policy_update="pcpo", advantage="cost_critic")
+    with pytest.raises(ValueError, match=r"target_kl: must be > 0 \(got 0.0\)"):
+        Config(target_kl=0.0)
+    with pytest.raises(ValueError, match=r"backtrack_coeff: must be in \(0, 1\)"):
+        Config(backtrack_coeff=1.0)
+    with pytest.raises(ValueError, match="cg_iters: must be a positive integer"):
+        Config(cg_iters=0)
+    with pytest.raises(ValueError, match=r"pcpo_projection: must be one of \('kl', 'l2'\)"):
+        Config(pcpo_projection="l1")
+    for name, overrides in TRUST_REGION_ALGORITHMS.items():
+        assert Config().replace(**overrides).policy_update in ("trpo", "cpo", "pcpo"), name
+
+
+@pytest.mark.timeout(600)
+def test_trpo_lag_with_zero_lambda_is_plain_trpo():
+    plain = _run("TRPO")
+    lag = _run("TRPOLag", lagrange_init=0.0, lagrange_lr=0.0)
+    assert lag.state.learner.cost_critic_params is not None
+    assert plain.state.learner.cost_critic_params is None
+    # The same step up to rounding: the two programs differ (a cost critic), and XLA's
+    # reductions in them round differently (measured: 1e-5 in the actor after one update,
+    # the critic bitwise), which RL compounds later; so the start is compared, as a sweep
+    # member is with its single run.
+    for name in ("policy_loss", "approx_kl", "grad_norm", "entropy"):
+        np.testing.assert_allclose(lag.metrics[name][:3], plain.metrics[name][:3], rtol=1e-4)
+    np.testing.assert_array_equal(lag.metrics["value_loss"][:1], plain.metrics["value_loss"][:1])
+    # The trust region held: every step within target_kl, and the policy learned.
+    assert np.all(plain.metrics["approx_kl"] <= 0.01)
+    assert np.all(plain.metrics["approx_kl"] > 0)
+    assert plain.metrics["episode_return"][-1] > 2 * plain.metrics["episode_return"][0]
+    # Positive control: a learned multiplier changes the policy's step.
+    moved = _run("TRPOLag", lagrange_lr=1.0)
+    assert moved.metrics["lagrange_multiplier"][-1] > 0.1
+    assert not np.allclose(moved.metrics["policy_loss"][:3], plain.metrics["policy_loss"][:3])
+
+
+def _late_constraint(result):
+    """The mean constraint estimate over the last third of training."""
+    c = result.metrics["constraint"]
+    return float(np.nanmean(c[-len(c) // 3 :]))
+
+
+# TRPO-Lag's and TRPO-PID's OmniSafe rates move lambda by about 0.01 per update here; the
+# test's 30 updates need a faster multiplier (the rule is the same).
+CONSTRAINED = {
+    "TRPOLag": dict(lagrange_lr=1.0),
+    "TRPOPID": dict(lagrange_lr=1.0, pid_kp=1.0, pid_kd=0.0),
+    "CPO": {},
+    "PCPO": {},
+}
+
+
+@pytest.mark.timeout(900)
+def test_each_trust_region_algorithm_trains_finite_and_holds_a_binary_limit():
+    unconstrained = _run("TRPO")
+    assert _late_constraint(unconstrained) > LIMIT + 0.1  # the limit binds
+    for name, changes in CONSTRAINED.items():
+        result = _run(name, **changes)
+        for field, values in result.metrics.items():
+            if field not in ("episode_return", "episode_cost", "episode_length", "constraint"):
+                assert np.all(np.isfinite(values)), (name, field)
+        assert np.all(result.metrics["finite"])
+        assert np.all(result.metrics["approx_kl"] <= 0.01), name
+        assert _late_constraint(result) <= LIMIT + 0.05, (name, result.metrics["constraint"])
+
+
+@pytest.mark.timeout(600)
+def test_a_sweep_over_trust_region_hyperparameters_compiles_once():
+    config = _config("CPO", total_timesteps=8 * 64 * 4)
+    first = rcpo_jax.sweep(config, seed=[0, 1], target_kl=[0.01, 0.02])
+    compiles = []
+    listener = lambda event, duration, **kw: compiles.append(event)  # noqa: E731
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        other = rcpo_jax.sweep(
+            config,
+            seed=[0, 1],
+            target_kl=[0.003, 0.05],
+            cg_damping=[0.01, 0.5],
+            backtrack_coeff=[0.5, 0.9],
+        )
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert not [e for e in compiles if "compile" in e], compiles
+    assert not np.array_equal(first.metrics["approx_kl"], other.metrics["approx_kl"])
+    assert np.all(other.metrics["approx_kl"][0] <= 0.003)
