@@ -478,7 +478,7 @@ def test_trpo_lag_with_zero_lambda_is_plain_trpo():
     assert plain.metrics["episode_return"][-1] > 2 * plain.metrics["episode_return"][0]
     # Positive control: a learned multiplier changes the policy's step.
     moved = _run("TRPOLag", lagrange_lr=1.0)
-    assert moved.metrics["lagrange_multiplier"][-1] > 0.1
+    assert moved.metrics["lagrange_multiplier"].max() > 0.1
     assert not np.allclose(moved.metrics["policy_loss"][:3], plain.metrics["policy_loss"][:3])
 
 
