@@ -16,6 +16,7 @@ nav:
   - Getting started: getting-started.md
   - The algorithm: algorithm.md
   - The on-policy family: algorithms.md
+  - The trust-region family: algorithms-trust-region.md
   - Python API: api.md
   - Command line: cli.md
   - Config fields: config.md

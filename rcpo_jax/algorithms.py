@@ -87,6 +87,83 @@ ALGORITHMS: dict[str, dict] = {
 }
 
 
+# The trust-region family (rcpo_jax.trust_region). Unlike the entries above, these set the
+# critics' fitting too (epochs, learning rates, vf_coef, the clip): a trust-region step fits
+# its critics apart from the policy, as OmniSafe's do.
+# OmniSafe's defaults for the velocity tasks (omnisafe/configs/on-policy/{TRPO,TRPOLag,
+# TRPOPID,CPO,PCPO}.yaml, the `defaults` block), as Config overrides. Each entry sets every
+# part (update rule, advantage, multiplier) so a preset's own never leaks in; the task's
+# fields (sizes, cost_limit) stay the preset's: OmniSafe's 20,000 steps per epoch and
+# critic minibatches of 128 belong to its single-env CPU loop.
+_TRUST_REGION = dict(
+    target_kl=0.01,
+    cg_iters=15,
+    cg_damping=0.1,
+    backtrack_coeff=0.8,  # decay in _search_step_size / _cpo_search_step
+    line_search_steps=15,  # total_steps: 15 (TRPO), 20 (CPO), 200 (PCPO), fixed in the code
+    update_epochs=10,  # update_iters: the critics' epochs
+    critic_lr=1e-3,
+    cost_critic_lr=1e-3,
+    ent_coef=0.0,
+    max_grad_norm=40.0,
+    vf_coef=1.0,  # OmniSafe's critic loss is the plain MSE, clipped at max_grad_norm
+    gamma=0.99,
+    gae_lambda=0.95,
+    normalize_observations=True,
+    normalize_rewards=False,
+    anneal_lr=False,  # linear_lr_decay (only the critics have a learning rate here)
+    normalize_penalty=False,
+    lagrange_init=0.0,
+    lagrange_lr=0.0,
+    pid_kp=0.0,
+    pid_kd=0.0,
+    lagrange_max=math.inf,
+    env_transform="none",
+)
+
+_TRUST_REGION_ALGORITHMS: dict[str, dict] = {
+    "TRPO": {**_TRUST_REGION, "policy_update": "trpo", "advantage": "penalized"},
+    "TRPOLag": {
+        **_TRUST_REGION,
+        "policy_update": "trpo",
+        "advantage": "cost_critic",
+        "normalize_penalty": True,  # (A_r - lambda A_c) / (1 + lambda)
+        "lagrange_init": 0.001,
+        "lagrange_lr": 0.035,
+    },
+    "TRPOPID": {
+        **_TRUST_REGION,
+        "policy_update": "trpo",
+        "advantage": "cost_critic",
+        "normalize_penalty": True,  # sum_norm: True
+        "lagrange_init": 0.001,
+        "lagrange_lr": 0.01 * _EPISODE_STEPS,  # pid_ki
+        "pid_kp": 0.1 * _EPISODE_STEPS,
+        "pid_kd": 0.01 * _EPISODE_STEPS,
+        "pid_d_delay": 10,
+        "pid_delta_p_ema_alpha": 0.95,
+        "pid_delta_d_ema_alpha": 0.95,
+        "lagrange_max": 100.0,  # penalty_max
+    },
+    "CPO": {
+        **_TRUST_REGION,
+        "policy_update": "cpo",
+        "advantage": "cost_critic",
+        "line_search_steps": 20,
+        "anneal_lr": True,
+    },
+    "PCPO": {
+        **_TRUST_REGION,
+        "policy_update": "pcpo",
+        "advantage": "cost_critic",
+        "line_search_steps": 200,
+        "pcpo_projection": "kl",
+        "anneal_lr": True,
+    },
+}
+ALGORITHMS.update(_TRUST_REGION_ALGORITHMS)
+
+
 def names() -> list[str]:
     """The algorithm names, in the order above."""
     return list(ALGORITHMS)

@@ -22,8 +22,9 @@ ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
 ADVANTAGES = ("penalized", "cost_critic")
 # The policy update rule (rcpo_jax.updates dispatches on it); the first-order constrained
 # rules read a cost critic's advantage, so they need advantage='cost_critic'.
-POLICY_UPDATES = ("ppo", "focops", "cup", "p3o")
-COST_ADVANTAGE_UPDATES = ("focops", "cup", "p3o")
+POLICY_UPDATES = ("ppo", "focops", "cup", "p3o", "trpo", "cpo", "pcpo")
+COST_ADVANTAGE_UPDATES = ("focops", "cup", "p3o", "cpo", "pcpo")
+PCPO_PROJECTIONS = ("kl", "l2")
 WEIGHT_INITS = ("orthogonal", "torch")
 
 
@@ -214,8 +215,29 @@ class Config:
         "advantage; 'focops' = FOCOPS's KL-regularised first-order loss (Zhang et al. 2020); "
         "'cup' = CUP's two steps, PPO on A_r then a projection on lambda.A_c (Yang et al. "
         "2022); 'p3o' = P3O's clipped objective plus an exact penalty on the cost surrogate "
-        "(Zhang et al. 2022); focops/cup/p3o need advantage='cost_critic'",
+        "(Zhang et al. 2022); 'trpo' = one trust-region step per rollout (conjugate gradient on "
+        "Fisher-vector products, KL-limited line search; TRPO, with advantage='cost_critic' "
+        "TRPO-Lag); 'cpo' = CPO's step from its dual (Achiam et al. 2017); 'pcpo' = the TRPO "
+        "step projected onto the linearised constraint (Yang et al. 2020); focops/cup/p3o/cpo/"
+        "pcpo need advantage='cost_critic', cpo and pcpo one constraint",
         OneOf(POLICY_UPDATES),
+    )
+    cg_iters: int = _static(
+        15,
+        "trust region: conjugate-gradient iterations for F^-1 g (OmniSafe cg_iters)",
+        POSITIVE_INT,
+    )
+    line_search_steps: int = _static(
+        15,
+        "trust region: backtracking fractions tried, backtrack_coeff ** j for j < this "
+        "(OmniSafe: 15 in TRPO, 20 in CPO, 200 in PCPO)",
+        POSITIVE_INT,
+    )
+    pcpo_projection: str = _static(
+        "kl",
+        "PCPO: the metric of the projection onto the constraint ('kl' = the Fisher metric, "
+        "OmniSafe's; 'l2' = Euclidean)",
+        OneOf(PCPO_PROJECTIONS),
     )
     env_transform: str = _static(
         "none",
@@ -307,6 +329,20 @@ class Config:
     )
     saute_unsafe_reward: float = _traced(
         -1.0, "Saute: the reward once the budget is spent (OmniSafe unsafe_reward)", Interval()
+    )
+    target_kl: float = _traced(
+        0.01,
+        "trust region: the KL radius delta (mean KL over states and, Gaussian, action "
+        "dimensions, as OmniSafe's target_kl)",
+        POSITIVE,
+    )
+    cg_damping: float = _traced(
+        0.1, "trust region: damping added to the Fisher matrix (OmniSafe cg_damping)", NON_NEGATIVE
+    )
+    backtrack_coeff: float = _traced(
+        0.8,
+        "trust region: line-search step decay (OmniSafe's decay 0.8)",
+        Interval(0.0, 1.0, open_low=True, open_high=True),
     )
 
     def __post_init__(self) -> None:
@@ -445,6 +481,9 @@ class HyperParams:
     p3o_kappa: Any
     saute_gamma: Any
     saute_unsafe_reward: Any
+    target_kl: Any
+    cg_damping: Any
+    backtrack_coeff: Any
 
 
 def field_names() -> list[str]:
@@ -660,6 +699,12 @@ def _validate(config: Config) -> None:
         raise ValueError(
             f"advantage: policy_update={config.policy_update!r} reads a cost critic's advantage, "
             f"so advantage must be 'cost_critic' (got {config.advantage!r})"
+        )
+    if config.policy_update in ("cpo", "pcpo") and config.num_costs != 1:
+        raise ValueError(
+            f"policy_update: {config.policy_update!r} handles one constraint, and "
+            f"{config.env!r} has {config.num_costs}; use 'trpo' with "
+            "advantage='cost_critic' (TRPO-Lag) for several"
         )
     if config.policy_update == "cup" and config.gamma == 1.0:
         _fail("gamma", "< 1 with policy_update='cup' (its step scales by 1 / (1 - gamma))", 1.0)

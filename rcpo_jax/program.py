@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rcpo_jax import acting, lagrange, networks, normalize, ppo, updates
+from rcpo_jax import acting, lagrange, networks, normalize, ppo, trust_region, updates
 from rcpo_jax.config import Config, HyperParams
 from rcpo_jax.envs.base import Timestep, tree_select
 
@@ -301,8 +301,11 @@ def make_program(
             traj.cost, traj.done, traj.finished.episode_cost, traj.finished.episode_length
         )
         estimate = lagrange.estimate(samples, config.constraint_estimate)
+        last = _last_episodes(traj, state.last_episodes)
         constraint = updates.Constraint(
-            lagrange.value(state.lagrange), lagrange.excess(estimate, hp.cost_limit)
+            lagrange.value(state.lagrange),
+            lagrange.excess(estimate, hp.cost_limit),
+            trust_region.constraint_gap(last.episode_cost, last.episode_length, hp.cost_limit),
         )
         update = updates.make_update(
             config,
@@ -314,7 +317,6 @@ def make_program(
         )
         learner, info = update(state.learner, batch, update_key, hp, constraint)
         multiplier = lagrange.update(state.lagrange, estimate, hp)
-        last = _last_episodes(traj, state.last_episodes)
         stats = state.obs_stats
         if config.normalize_observations:
             stats = normalize.update(stats, traj.obs)

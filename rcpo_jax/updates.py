@@ -6,9 +6,10 @@ Every rule has one signature, so `program.py` makes one call whatever the algori
 
 `batch` is a rollout `[T, B, ...]` (`ppo.Batch`, with the cost critic's advantages apart
 when there is one), `hp` the run's HyperParams and `constraint` a `Constraint`: the
-multiplier the policy is penalised with and this rollout's excess cost `C - alpha`.
-'ppo' is PPO's clipped epochs (`rcpo_jax.ppo`); 'focops', 'cup' and 'p3o' are the
-first-order constrained rules of `rcpo_jax.first_order`.
+multiplier the policy is penalised with, this rollout's excess cost `C - alpha` and the
+constraint gap `J_c - d` in episode units. 'ppo' is PPO's clipped epochs (`rcpo_jax.ppo`);
+'focops', 'cup' and 'p3o' are the first-order constrained rules of `rcpo_jax.first_order`;
+'trpo', 'cpo' and 'pcpo' the trust-region step of `rcpo_jax.trust_region`.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import Any
 import jax
 from flax import struct
 
-from rcpo_jax import first_order, ppo
+from rcpo_jax import first_order, ppo, trust_region
 from rcpo_jax.config import POLICY_UPDATES
 
 
@@ -29,6 +30,9 @@ class Constraint:
 
     multiplier: jax.Array  # lambda, the Lagrange multiplier of this update
     excess: jax.Array  # C - alpha of this rollout's estimate (0 when it has none)
+    # CPO's and PCPO's J_c - d: the last finished episodes' cost minus its budget, in
+    # OmniSafe's episode units (`trust_region.constraint_gap`); 0 before any episode ended.
+    gap: Any = 0.0
 
 
 @struct.dataclass
@@ -65,4 +69,12 @@ def make_update(
         return ppo.make_update(**common)
     if kind in first_order.RULES:
         return first_order.make_update(kind, **common)
+    if kind in trust_region.RULES:
+        step = trust_region.make_update(
+            config, actor_apply, critic_apply, cost_critic_apply, optimizers.critic,
+            optimizers.cost_critic, discrete,
+        )  # fmt: skip
+        return lambda learner, batch, key, hp, constraint: step(
+            learner, batch, key, hp, constraint.gap
+        )
     raise ValueError(f"policy_update: must be one of {POLICY_UPDATES} (got {kind!r})")
