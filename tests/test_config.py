@@ -140,7 +140,11 @@ def test_train_warns_about_another_envs_defaults_before_compiling(monkeypatch):
 def test_every_registered_env_names_its_own_preset():
     from rcpo_jax import envs, presets
 
-    for name in envs.names():
+    # The built-in envs (registered by module path): other tests register envs of their own
+    # in the same process.
+    built_in = [name for name, entry in envs._REGISTRY.items() if isinstance(entry, str)]
+    assert "cartpole" in built_in and "humanoid_velocity" in built_in
+    for name in built_in:
         preset = presets.ENV_DEFAULTS.get(name)
         assert preset in presets.PRESETS, f"{name}: no preset in presets.ENV_DEFAULTS"
         config = Config.preset(preset)
