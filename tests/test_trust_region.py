@@ -444,9 +444,15 @@ def _run(name, **changes):
 
 
 def test_config_validates_the_trust_region_fields():
-    with pytest.raises(ValueError, match=r"policy_update: must be one of \('ppo', 'trpo'"):
+    with pytest.raises(
+        ValueError, match=r"policy_update: must be one of \('ppo', .*'trpo', 'cpo', 'pcpo'\)"
+    ):
         Config(policy_update="npg")
-    with pytest.raises(ValueError, match="advantage: must be 'cost_critic' with policy_update"):
+    with pytest.raises(
+        ValueError,
+        match="advantage: policy_update='cpo' reads a cost critic's advantage, so advantage "
+        "must be 'cost_critic'",
+    ):
         Config(policy_update="cpo")
     with pytest.raises(ValueError, match="policy_update: 'pcpo' handles one constraint"):
         Config(env="cartpole_position_angle", policy_update="pcpo", advantage="cost_critic")
