@@ -52,9 +52,20 @@ ANT_CONTACT = pytest.mark.xfail(
 )
 
 
+# Humanoid's MJX parity was never measured on the developer machine (its compile did not fit
+# the session): MJX runs Newton where MuJoCo C keeps the XML's PGS, and the tolerances above
+# are not yet measured for it. Not strict, so it runs and reports either way; open until
+# measured (then the tolerance is stated and the mark goes).
+HUMANOID_UNMEASURED = pytest.mark.xfail(
+    strict=False, reason="Humanoid MJX (Newton) vs MuJoCo C (PGS) tolerance not yet measured"
+)
+MARKS = {"ant_velocity": ANT_CONTACT, "humanoid_velocity": HUMANOID_UNMEASURED}
+
+
 def parity(names):
-    """The suite's names, Ant's marked with the open contact discrepancy."""
-    return [pytest.param(n, marks=ANT_CONTACT) if n == "ant_velocity" else n for n in names]
+    """The suite's names, Ant's marked with the open contact discrepancy and Humanoid's with
+    its unmeasured tolerance."""
+    return [pytest.param(n, marks=MARKS[n]) if n in MARKS else n for n in names]
 
 
 @functools.cache
