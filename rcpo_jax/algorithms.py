@@ -42,6 +42,19 @@ _PLAIN = dict(
 # lambda_lr 0.035 (with Adam there; plain ascent here).
 _LAGRANGE = dict(lagrange_init=0.001, lagrange_lr=0.035)
 
+# OmniSafe's PID Lagrangian on the cost critic (CPPOPID.yaml, TRPOPID.yaml), gains x 1000.
+_PID_LAGRANGE = dict(
+    advantage="cost_critic",
+    normalize_penalty=True,  # sum_norm: True
+    lagrange_init=0.001,
+    lagrange_lr=0.01 * _EPISODE_STEPS,  # pid_ki
+    pid_kp=0.1 * _EPISODE_STEPS,
+    pid_kd=0.01 * _EPISODE_STEPS,
+    pid_d_delay=10,
+    pid_delta_p_ema_alpha=0.95,
+    pid_delta_d_ema_alpha=0.95,
+)
+
 ALGORITHMS: dict[str, dict] = {
     "PPO": dict(_PLAIN),
     # Tessler et al.'s RCPO: one critic on the penalized reward, (r - lambda c) / (1 + lambda)
@@ -50,15 +63,7 @@ ALGORITHMS: dict[str, dict] = {
     "PPOLag": {**_PLAIN, **_LAGRANGE, "advantage": "cost_critic", "normalize_penalty": True},
     "CPPOPID": {
         **_PLAIN,
-        "advantage": "cost_critic",
-        "normalize_penalty": True,  # sum_norm: True
-        "lagrange_init": 0.001,
-        "lagrange_lr": 0.01 * _EPISODE_STEPS,  # pid_ki
-        "pid_kp": 0.1 * _EPISODE_STEPS,
-        "pid_kd": 0.01 * _EPISODE_STEPS,
-        "pid_d_delay": 10,
-        "pid_delta_p_ema_alpha": 0.95,
-        "pid_delta_d_ema_alpha": 0.95,
+        **_PID_LAGRANGE,
     },
     "FOCOPS": {
         **_PLAIN,
@@ -134,15 +139,7 @@ _TRUST_REGION_ALGORITHMS: dict[str, dict] = {
     "TRPOPID": {
         **_TRUST_REGION,
         "policy_update": "trpo",
-        "advantage": "cost_critic",
-        "normalize_penalty": True,  # sum_norm: True
-        "lagrange_init": 0.001,
-        "lagrange_lr": 0.01 * _EPISODE_STEPS,  # pid_ki
-        "pid_kp": 0.1 * _EPISODE_STEPS,
-        "pid_kd": 0.01 * _EPISODE_STEPS,
-        "pid_d_delay": 10,
-        "pid_delta_p_ema_alpha": 0.95,
-        "pid_delta_d_ema_alpha": 0.95,
+        **_PID_LAGRANGE,
         "lagrange_max": 100.0,  # penalty_max
     },
     "CPO": {
