@@ -284,9 +284,9 @@ def parse_run(parser: argparse.ArgumentParser) -> tuple[argparse.Namespace, Any]
     return args, parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
 
 
-def reproduce_main(kind: str, description: str, fixed_lambdas, preset: str, rcpo_lrs) -> None:
+def reproduce_main(kind: str, parser: argparse.ArgumentParser, fixed_lambdas) -> None:
     """The command line of reproduce_cartpole.py and reproduce_halfcheetah.py."""
-    args, config = parse_run(sweep_parser(description, preset, rcpo_lrs))
+    args, config = parse_run(parser)
     if config is not None:
         train_and_record(
             f"reproduce_{kind}-{args.preset}", args.preset, config,

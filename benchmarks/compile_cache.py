@@ -39,12 +39,16 @@ def start(config: rcpo_jax.Config, env: dict) -> dict:
     return result_line(out.stdout)
 
 
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--preset", default="cartpole-seed")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--out", default=None)
+    return p
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="cartpole-seed")
-    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    parser.add_argument("--out", default=None)
-    args = parser.parse_args()
+    args = parser().parse_args()
     config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
     cache = tempfile.mkdtemp(prefix="rcpo_jax_cache_")
     base = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}

@@ -1,6 +1,7 @@
 """Everything the GPU should measure, in one call: sections in priority order, JSON as each ends.
 
-    python -m benchmarks.gpu_suite --out $OUT [--budget-seconds 540] [--toy]
+    python -m benchmarks.gpu_suite --out $OUT [--budget-seconds 540] [--toy] [--only NAME ...]
+    python -m benchmarks.gpu_suite --check   # every section's command line, nothing compiled
 
 Sections (each a subprocess with a time limit, so one that hangs or is cut short leaves
 the JSON of those before it; each writes its own JSON into `--out` as it finishes):
@@ -23,14 +24,22 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
 A section starts only if its estimated minimum fits the budget left, and runs for at most its
 share of the budget (shares scaled up when the sections asked for with `--only` claim less
 than the whole) plus what the section before it left unused of its own; the summary says
-what ran, how long it took and what was skipped. `--toy`
-shrinks every section to CPU-test size.
+what ran, how long it took and what was skipped.
+
+`--toy` runs every section through its script end to end on CartPole at CPU-test size (the
+scripts' table, JSON, figure and archive paths; the envs' own programs are the library
+tests'). `--check` parses every section's device command line and its toy one with the
+script's own parser and builds the Config each starts from (preset, `--set` fields, steps,
+rows), compiling nothing: a typo or a bad value shows on the CPU, not in device time.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import glob
+import importlib
+import io
 import json
 import os
 import shlex
@@ -40,10 +49,11 @@ import sys
 import tarfile
 import time
 
-from benchmarks.common import table
+from benchmarks.common import parse_sets, table
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = "--set total_timesteps=2048 --set num_envs=16 --set update_epochs=1 --set num_minibatches=2"
+TOY = f"--preset cartpole-seed --seeds 1 --eval-episodes 1 {TINY}"  # every toy line's start
 # Issue 26's fine profile: 11 fixed lambdas about the torque limit's and the learned rules
 # (PID: K_i as RCPO's slower rate, K_p = 10 K_i as the velocity table's PID-Lag, no K_d).
 FINE_LAMBDAS = " ".join(f"{0.1 + 0.02 * i:.2f}" for i in range(11))
@@ -55,20 +65,18 @@ SECTIONS = {
     # compile and evaluation; a shorter limit leaves nothing (one sweep).
     "velocity_lag": (
         "velocity_table --rows PPO-Lag PID-Lag --steps 10000000",
-        f"velocity_table --rows PPO-Lag --seeds 1 --eval-episodes 1 --steps 2048 {TINY}",
+        f"velocity_table {TOY} --rows PPO-Lag --steps 2048 --no-mujoco",
         400, 0.5,
     ),
     "velocity_penalized": ("velocity_table --rows PPO RCPO --steps 10000000", None, 400, 0.5),
     "seed_figure": (
         "reproduce_halfcheetah --preset halfcheetah-fast",
-        f"reproduce_halfcheetah --preset halfcheetah-fast --seeds 1 --rcpo-lr 0.1 "
-        f"--eval-episodes 1 {TINY}",
+        f"reproduce_halfcheetah {TOY} --rcpo-lr 0.1",
         180, 0.5,
     ),
     "throughput": (
         "throughput",
-        "throughput --sections cartpole halfcheetah --members 1 --envs-per-member 8 --updates 1 "
-        "--repeats 1 --cartpole-updates 2 --cartpole-members 1",
+        "throughput --sections cartpole --repeats 1 --cartpole-updates 2 --cartpole-members 1",
         120, 0.3,
     ),
     "compile_time": (
@@ -81,8 +89,7 @@ SECTIONS = {
     # second program (its own compile): about 200 s predicted.
     "profile_fine": (
         f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS} {FINE_RULES}",
-        f"lambda_profile --preset cartpole-seed --lambdas 0.1 0.3 --seeds 1 {FINE_RULES} "
-        f"--eval-episodes 1 {TINY}",
+        f"lambda_profile {TOY} --lambdas 0.1 0.3 {FINE_RULES}",
         240, 0.6,
     ),
     "profile": (
@@ -188,13 +195,51 @@ def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None
     return summary
 
 
+def check() -> list[str]:
+    """Every section's command lines (device and toy) parsed by the script's own `parser()`,
+    and the Config each starts from built (the script's `prepare(args)` where it has one, else
+    its `--preset` with `--set` and `--steps`). Returns the problems found; nothing compiles."""
+    from rcpo_jax import Config
+
+    problems = []
+    for name, (full, tiny, _, _) in SECTIONS.items():
+        for kind, line in (("device", full), ("toy", tiny)):
+            if line is None:
+                continue
+            module, *rest = shlex.split(line)
+            errors = io.StringIO()
+            try:
+                script = importlib.import_module(f"benchmarks.{module}")
+                with contextlib.redirect_stderr(errors):
+                    args = script.parser().parse_args([*rest, "--out", "unused"])
+                if hasattr(script, "prepare"):
+                    script.prepare(args)
+                elif getattr(args, "preset", None):
+                    config = parse_sets(args.set, Config.preset(args.preset))
+                    if getattr(args, "steps", None):
+                        config.replace(total_timesteps=args.steps)
+            except (SystemExit, Exception) as e:  # argparse exits; a Config raises ValueError
+                said = errors.getvalue().strip().splitlines()[-1:] or [f"{type(e).__name__}: {e}"]
+                problems.append(f"{name} ({kind}): {said[0]}")
+    return problems
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True)
+    parser.add_argument(
+        "--check", action="store_true", help="parse every section's command line; run nothing"
+    )
+    parser.add_argument("--out", default=None, help="where the JSON, log and archive go")
     parser.add_argument("--budget-seconds", type=float, default=540)
     parser.add_argument("--only", nargs="+", default=None, help="run only these sections")
     parser.add_argument("--toy", action="store_true", help="tiny sizes (the CPU test)")
     args = parser.parse_args()
+    if args.check:
+        problems = check()
+        print("\n".join(problems) or f"all {len(SECTIONS)} sections' command lines parse")
+        sys.exit(1 if problems else 0)
+    if args.out is None:
+        parser.error("--out is required (unless --check)")
     summary = run_suite(args.out, args.budget_seconds, args.toy, args.only)
     failed = [r["section"] for r in summary["sections"] if r["status"].startswith("failed")]
     sys.exit(1 if failed else 0)

@@ -34,20 +34,24 @@ def learned_rules(rcpo_lrs, pid) -> dict[str, dict] | bool:
     return rules or True
 
 
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--preset", default="cartpole-seed")
+    p.add_argument("--lambdas", type=float, nargs="+", default=[0, 0.1, 0.3, 1, 3, 10])
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--rcpo-lr", type=float, nargs="*", default=[])
+    p.add_argument("--pid", type=float, nargs=3, default=None, metavar=("KI", "KP", "KD"))
+    p.add_argument("--ppo-lag-lr", type=float, default=None, help="add PPO-Lag at this lr")
+    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--run-dir", default=None, help="checkpoint (and resume) here")
+    p.add_argument("--chunk-updates", type=int, default=None, help="updates per checkpoint")
+    p.add_argument("--out", default=None)
+    return p
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="cartpole-seed")
-    parser.add_argument("--lambdas", type=float, nargs="+", default=[0, 0.1, 0.3, 1, 3, 10])
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--rcpo-lr", type=float, nargs="*", default=[])
-    parser.add_argument("--pid", type=float, nargs=3, default=None, metavar=("KI", "KP", "KD"))
-    parser.add_argument("--ppo-lag-lr", type=float, default=None, help="add PPO-Lag at this lr")
-    parser.add_argument("--eval-episodes", type=int, default=10)
-    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    parser.add_argument("--run-dir", default=None, help="checkpoint (and resume) here")
-    parser.add_argument("--chunk-updates", type=int, default=None, help="updates per checkpoint")
-    parser.add_argument("--out", default=None)
-    args = parser.parse_args()
+    args = parser().parse_args()
     config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
 
     def run(config, lambdas, learned):

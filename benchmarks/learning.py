@@ -19,6 +19,8 @@ benchmarks/results/.
 
 from __future__ import annotations
 
+import argparse
+
 from benchmarks.common import parse_run, seed_members, sweep_parser, train_and_record
 
 FIGURE_LAMBDAS = (1e-5, 0.1, 1.0, 10.0, 100.0)
@@ -33,7 +35,7 @@ def members(seeds: int, figure: bool, figure_seeds: int, rcpo_lrs, first_seed: i
     return axes
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
     parser = sweep_parser(__doc__.splitlines()[0], "halfcheetah-seed", [0.05])
     parser.add_argument("--first-seed", type=int, default=0, help="seeds FIRST..FIRST+SEEDS-1")
     parser.add_argument("--steps", type=int, default=None, help="env steps per member")
@@ -44,7 +46,11 @@ def main() -> None:
     )
     parser.add_argument("--no-save-policies", action="store_true")
     parser.add_argument("--run-dir", default=None, help="checkpoint (and resume) the sweep here")
-    args, config = parse_run(parser)
+    return parser
+
+
+def main() -> None:
+    args, config = parse_run(parser())
     if config is None:
         return
     if args.steps is not None:

@@ -12,9 +12,15 @@ dashed) and prints the markdown table per member group.
 
 from __future__ import annotations
 
-from benchmarks.common import reproduce_main
+from benchmarks.common import reproduce_main, sweep_parser
 
 FIXED_LAMBDAS = (0.0, 1.0, 10.0, 100.0, 1e6)
 
+
+def parser():
+    """The flags (`common.sweep_parser`) with this script's preset and RCPO rates."""
+    return sweep_parser(__doc__.splitlines()[0], "cartpole-seed", (0.05,))
+
+
 if __name__ == "__main__":
-    reproduce_main("cartpole", __doc__.splitlines()[0], FIXED_LAMBDAS, "cartpole-seed", (0.05,))
+    reproduce_main("cartpole", parser(), FIXED_LAMBDAS)

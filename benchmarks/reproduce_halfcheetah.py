@@ -12,11 +12,15 @@ dashed) and prints the markdown table per member group.
 
 from __future__ import annotations
 
-from benchmarks.common import reproduce_main
+from benchmarks.common import reproduce_main, sweep_parser
 
 FIXED_LAMBDAS = (0.0, 1e-5, 0.1, 1.0, 10.0, 100.0)
 
+
+def parser():
+    """The flags (`common.sweep_parser`) with this script's preset and RCPO rates."""
+    return sweep_parser(__doc__.splitlines()[0], "halfcheetah-fast", (0.02, 0.1))
+
+
 if __name__ == "__main__":
-    reproduce_main(
-        "halfcheetah", __doc__.splitlines()[0], FIXED_LAMBDAS, "halfcheetah-fast", (0.02, 0.1)
-    )
+    reproduce_main("halfcheetah", parser(), FIXED_LAMBDAS)

@@ -142,34 +142,47 @@ def markdown(paths: list[str]) -> str:
     return "\n".join(lines)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="halfcheetah-velocity-fast")
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--first-seed", type=int, default=0, help="adds seeds to a run")
-    parser.add_argument("--steps", type=int, default=1_000_000, help="env steps per member")
-    parser.add_argument("--lagrange-lr", type=float, default=0.005)
-    parser.add_argument("--pid-kp", type=float, default=0.05)
-    parser.add_argument("--rows", nargs="+", default=None, help="a subset of the rows")
-    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    parser.add_argument("--eval-episodes", type=int, default=10)
-    parser.add_argument("--no-mujoco", action="store_true", help="evaluate on MJX only")
-    parser.add_argument("--run-dir", default=None, help="checkpoint (and resume) each sweep here")
-    parser.add_argument("--out", default=None)
-    parser.add_argument("--markdown", nargs="+", default=None, metavar="JSON",
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--preset", default="halfcheetah-velocity-fast")
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--first-seed", type=int, default=0, help="adds seeds to a run")
+    p.add_argument("--steps", type=int, default=1_000_000, help="env steps per member")
+    p.add_argument("--lagrange-lr", type=float, default=0.005)
+    p.add_argument("--pid-kp", type=float, default=0.05)
+    p.add_argument("--rows", nargs="+", default=None, help="a subset of the rows")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument("--no-mujoco", action="store_true", help="evaluate on MJX only")
+    p.add_argument("--run-dir", default=None, help="checkpoint (and resume) each sweep here")
+    p.add_argument("--out", default=None)
+    p.add_argument("--markdown", nargs="+", default=None, metavar="JSON",
                         help="print the README's table from these results and exit")  # fmt: skip
-    args = parser.parse_args()
-    if args.markdown:
-        print(markdown(args.markdown))
-        return
+    return p
+
+
+def prepare(args: argparse.Namespace) -> tuple[rcpo_jax.Config, dict]:
+    """(the Config every row starts from, the rows asked for), validated, nothing compiled."""
     config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
     config = config.replace(total_timesteps=args.steps)
     table_rows = rows(args.lagrange_lr, args.pid_kp)
     if args.rows:
         unknown = sorted(set(args.rows) - set(table_rows))
         if unknown:
-            parser.error(f"--rows: {unknown[0]!r} is not one of {list(table_rows)}")
+            raise SystemExit(f"--rows: {unknown[0]!r} is not one of {list(table_rows)}")
         table_rows = {k: v for k, v in table_rows.items() if k in args.rows}
+    for advantage, (_, axes) in sweeps(table_rows, args.seeds, args.first_seed).items():
+        for values in zip(*axes.values(), strict=True):  # every member's Config validates
+            config.replace(advantage=advantage, **dict(zip(axes, values, strict=True)))
+    return config, table_rows
+
+
+def main() -> None:
+    args = parser().parse_args()
+    if args.markdown:
+        print(markdown(args.markdown))
+        return
+    config, table_rows = prepare(args)
 
     members, timings = [], []
     for advantage, (names, axes) in sweeps(table_rows, args.seeds, args.first_seed).items():

@@ -75,7 +75,8 @@ def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
     assert [n for n in names if n.startswith("lambda_profile-") and n.endswith(".png")]
     assert [n for n in names if n.startswith("reproduce_halfcheetah-") and n.endswith(".png")]
     speed = found["throughput-"]["results"]
-    assert speed["cartpole"][0]["rcpo_jax_sps"] > 0 and speed["halfcheetah"][0]["train_sps"] > 0
+    assert speed["cartpole"][0]["rcpo_jax_sps"] > 0
+    assert found["velocity_table-"]["rows"][0]["row"] == "PPO-Lag"
     profile = found["lambda_profile-"]
     assert [m["rule"] for m in profile["means"]] == [
         "fixed", "fixed", "RCPO lr=0.02", "RCPO lr=0.1", "PID K_i=0.02 K_p=0.2 K_d=0",
@@ -83,6 +84,25 @@ def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
     ]  # fmt: skip
     assert [p["config"]["advantage"] for p in profile["programs"]] == ["penalized", "cost_critic"]
     assert set(profile["front_at_limit"]) == {"train", "eval"}
+
+
+@pytest.mark.timeout(120)
+def test_gpu_suite_check_parses_every_device_command_line_and_names_a_bad_one(monkeypatch):
+    from benchmarks import gpu_suite
+
+    assert gpu_suite.check() == []  # the device lines as they will run, and the toy ones
+    bad = dict(gpu_suite.SECTIONS)
+    bad["velocity_lag"] = ("velocity_table --rows PPO-Lag --set gama=0.9", None, 1, 1.0)
+    bad["throughput"] = ("throughput --sections nope", None, 1, 1.0)
+    bad["seed_figure"] = ("reproduce_halfcheetah --preset halfcheetah-fats", None, 1, 1.0)
+    bad["profile"] = ("velocity_table --rows PPO-Lagg", None, 1, 1.0)
+    monkeypatch.setattr(gpu_suite, "SECTIONS", bad)
+    problems = gpu_suite.check()
+    assert len(problems) == 4, problems
+    assert "velocity_lag (device)" in problems[0] and "gama" in problems[0]
+    assert "seed_figure (device)" in problems[1] and "halfcheetah-fats" in problems[1]
+    assert "throughput (device)" in problems[2] and "'nope'" in problems[2]
+    assert "profile (device)" in problems[3] and "PPO-Lagg" in problems[3]
 
 
 @pytest.mark.timeout(60)
@@ -211,7 +231,8 @@ def test_groups_table_and_set_flags_by_hand():
 def test_throughput_sections_are_named_functions():
     from benchmarks import throughput
 
-    assert list(throughput.SECTIONS) == ["cartpole", "halfcheetah", "brax"]
+    assert list(throughput.SECTIONS) == ["cartpole", "halfcheetah", "brax", "velocity"]
+    assert throughput.DEFAULT_SECTIONS == ["cartpole", "halfcheetah", "brax"]  # velocity: asked for
     args = throughput.parser().parse_args(["--sections", "cartpole", "--cartpole-members", "1"])
     assert args.sections == ["cartpole"] and args.cartpole_members == [1]
     with pytest.raises(SystemExit):
