@@ -1,11 +1,13 @@
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-# Tests compile from scratch, so that compile-count tests see what they measure; the
-# persistent cache itself is tested in a subprocess (test_cli_and_io.py).
-os.environ.setdefault("RCPO_JAX_NO_COMPILATION_CACHE", "1")
-# Child processes share one cache per session instead (isolation.child_env); set before
-# xdist starts its workers, so that they share it too.
+# One persistent compilation cache per test session, for the tests' own processes (every
+# xdist worker) and their children alike: a program that several tests compile (the same env
+# step jitted anew, a child's run resumed in the test's process, the docs' examples) compiles
+# once. Made before xdist starts its workers, so that they share it. The compile-count tests
+# count tracing events, which a disk hit fires too, and programs held in memory, which it
+# does not change; the cache switch itself is tested in a subprocess with its own folders
+# (test_cli_and_io.py).
 if "RCPO_JAX_TEST_CHILD_CACHE" not in os.environ:
     import atexit
     import shutil
@@ -13,6 +15,14 @@ if "RCPO_JAX_TEST_CHILD_CACHE" not in os.environ:
 
     os.environ["RCPO_JAX_TEST_CHILD_CACHE"] = tempfile.mkdtemp(prefix="rcpo_jax-test-cache-")
     atexit.register(shutil.rmtree, os.environ["RCPO_JAX_TEST_CHILD_CACHE"], True)
+os.environ.pop("RCPO_JAX_NO_COMPILATION_CACHE", None)
+os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
+os.environ["RCPO_JAX_COMPILATION_CACHE"] = os.environ["RCPO_JAX_TEST_CHILD_CACHE"]
+
+import jax  # noqa: E402
+
+# From the first jit on (rcpo_jax turns the cache on at the first train or sweep only).
+jax.config.update("jax_compilation_cache_dir", os.environ["RCPO_JAX_TEST_CHILD_CACHE"])
 
 try:  # Gymnasium's reference envs compile the same MJCF: keep MuJoCo's log out of the tree.
     import warnings

@@ -12,10 +12,9 @@ def child_env(env: dict | None = None, *, shared_cache: bool = True) -> dict:
     """`env` (default: this process's) on CPU, with the project root first on PYTHONPATH (the
     child's working directory is not the root, so `-m rcpo_jax` and `-m benchmarks.x` need it).
 
-    With `shared_cache`, the children of one test session share one persistent compilation
-    cache (a folder conftest.py makes), so a program that several child processes compile
-    (the kill-and-resume scripts, the CLI runs) is compiled once; the tests' own process
-    keeps compiling from scratch, for the compile-count tests.
+    With `shared_cache`, the children share the test session's persistent compilation cache
+    (a folder conftest.py makes, which the tests' own processes use too), so a program that
+    several processes compile (the kill-and-resume scripts, the CLI runs) is compiled once.
     """
     env = dict(os.environ if env is None else env)
     env.setdefault("JAX_PLATFORMS", "cpu")

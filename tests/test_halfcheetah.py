@@ -73,7 +73,7 @@ def test_reset_distribution(env):
 
 
 def test_torque_cost_uses_the_clipped_action(env):
-    ts = env.reset(jax.random.PRNGKey(3))
+    ts = jax.jit(env.reset)(jax.random.PRNGKey(3))  # jitted: the step compiled above serves
     action = jnp.array([3.0, -0.5, 0.25, -7.0, 0.0, 1.0])
     out = jax.jit(env.step)(ts, action)
     expected = np.mean(np.abs(np.clip(np.asarray(action), -1, 1)))
@@ -89,7 +89,7 @@ def test_velocity_cost_switches_at_the_threshold():
     a = jnp.zeros(6)
     assert float(env.cost(a, jnp.float32(VELOCITY_THRESHOLD - 1e-3))) == 0.0
     assert float(env.cost(a, jnp.float32(VELOCITY_THRESHOLD + 1e-3))) == 1.0
-    ts = env.reset(jax.random.PRNGKey(4))
+    ts = jax.jit(env.reset)(jax.random.PRNGKey(4))
     fast = ts.replace(env_state=ts.env_state.replace(qvel=ts.env_state.qvel.at[0].set(8.0)))
     assert float(jax.jit(env.step)(fast, a).cost) == 1.0
     assert float(jax.jit(env.step)(ts, a).cost) == 0.0

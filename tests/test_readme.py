@@ -15,6 +15,7 @@ import subprocess
 import sys
 
 import pytest
+from isolation import child_env
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PAGES = ["README.md", *sorted(os.path.relpath(p, ROOT) for p in glob.glob(f"{ROOT}/docs/*.md"))]
@@ -44,14 +45,12 @@ def bash_lines(page: str) -> list[str]:
 
 
 @pytest.fixture(scope="module")
-def env(tmp_path_factory) -> dict[str, str]:
-    """The examples' environment: one persistent compilation cache shared by all of them.
+def env() -> dict[str, str]:
+    """The examples' environment: the session's compilation cache (isolation.child_env).
 
     The pages use the same small configs on purpose, so most programs compile once here.
     """
-    env = {k: v for k, v in os.environ.items() if k != "RCPO_JAX_NO_COMPILATION_CACHE"}
-    cache = str(tmp_path_factory.mktemp("compilation-cache"))
-    return {**env, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT, "RCPO_JAX_COMPILATION_CACHE": cache}
+    return child_env()
 
 
 def _hooks():
