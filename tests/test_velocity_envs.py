@@ -34,14 +34,18 @@ TERMINATING = {"hopper_velocity", "walker2d_velocity", "ant_velocity", "humanoid
 # benchmarks/velocity_parity.py for Hopper (one step 5.4e-6 / 4.1e-7, open loop 3.0e-6 /
 # 3.1e-7 after 10 steps: benchmarks/results/velocity_parity-cpu-20261216T180117.json);
 # Walker2d and Swimmer passed these tolerances here (27 tests); HalfCheetah's are
-# test_halfcheetah.py's; Humanoid's allow for PGS (MuJoCo C) against Newton (MJX).
+# test_halfcheetah.py's. Humanoid (MJX's Newton at 4 / 8 iterations against the XML's PGS in
+# MuJoCo C, 376 observations of which cinert, cfrc_ext and qfrc_actuator reach tens to
+# hundreds): one step 1.9e-2 / 1.4e-4 worst over 30 steps, open loop 2.2e-3 / 3.9e-5 after 10
+# steps (benchmarks/results/velocity_parity-cpu-20261216T210652.json); this file's own open
+# loop (another reset and actions) measured 2.4e-2 at step 9, in cfrc_ext (entry 333).
 ONE_STEPS, OPEN_LOOP_STEPS = 30, 10
 TOLERANCES = {  # name: (one-step obs, one-step reward, open-loop obs, open-loop reward)
     "hopper_velocity": (1e-4, 1e-5, 1e-4, 1e-5),
     "walker2d_velocity": (1e-4, 1e-5, 1e-4, 1e-5),
     "swimmer_velocity": (1e-4, 1e-5, 1e-4, 1e-5),
     "ant_velocity": (1e-3, 1e-4, 1e-3, 1e-4),
-    "humanoid_velocity": (1e-2, 1e-3, 1e-2, 1e-3),
+    "humanoid_velocity": (5e-2, 5e-4, 5e-2, 5e-4),
     "halfcheetah_velocity": (2e-3, 2e-4, 2e-3, 2e-4),
 }
 # MJX's Ant leaves MuJoCo C's when its legs first touch the floor (the open loop from the
@@ -52,19 +56,11 @@ ANT_CONTACT = pytest.mark.xfail(
 )
 
 
-# Humanoid's MJX parity was never measured on the developer machine (its compile did not fit
-# the session): MJX runs Newton where MuJoCo C keeps the XML's PGS, and the tolerances above
-# are not yet measured for it. Not strict, so it runs and reports either way; open until
-# measured (then the tolerance is stated and the mark goes).
-HUMANOID_UNMEASURED = pytest.mark.xfail(
-    strict=False, reason="Humanoid MJX (Newton) vs MuJoCo C (PGS) tolerance not yet measured"
-)
-MARKS = {"ant_velocity": ANT_CONTACT, "humanoid_velocity": HUMANOID_UNMEASURED}
+MARKS = {"ant_velocity": ANT_CONTACT}
 
 
 def parity(names):
-    """The suite's names, Ant's marked with the open contact discrepancy and Humanoid's with
-    its unmeasured tolerance."""
+    """The suite's names, Ant's marked with the open contact discrepancy."""
     return [pytest.param(n, marks=MARKS[n]) if n in MARKS else n for n in names]
 
 
