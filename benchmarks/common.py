@@ -271,17 +271,25 @@ def sweep_parser(description: str, preset: str, rcpo_lrs) -> argparse.ArgumentPa
     return parser
 
 
-def parse_run(parser: argparse.ArgumentParser) -> tuple[argparse.Namespace, Any]:
-    """(args, the preset's Config with `--set` applied); with `--table` that JSON's table is
-    printed and the Config is None."""
+def preset_config(args: argparse.Namespace) -> Any:
+    """`--preset`'s Config with `--set` applied and, where the script has `--steps` and it
+    is given, that many env steps per member (`total_timesteps`); validated, nothing compiled."""
     import rcpo_jax
 
+    config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
+    steps = getattr(args, "steps", None)
+    return config if steps is None else config.replace(total_timesteps=steps)
+
+
+def parse_run(parser: argparse.ArgumentParser) -> tuple[argparse.Namespace, Any]:
+    """(args, `preset_config(args)`); with `--table` that JSON's table is printed and the
+    Config is None."""
     args = parser.parse_args()
     if args.table:
         with open(args.table) as f:
             print(groups_table(json.load(f)))
         return args, None
-    return args, parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
+    return args, preset_config(args)
 
 
 def reproduce_main(kind: str, parser: argparse.ArgumentParser, fixed_lambdas) -> None:

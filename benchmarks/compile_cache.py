@@ -18,7 +18,7 @@ import sys
 import tempfile
 
 import rcpo_jax
-from benchmarks.common import parse_sets, result_line, table, write
+from benchmarks.common import preset_config, result_line, table, write
 
 CHILD = """
 import json, sys, time
@@ -49,7 +49,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main() -> None:
     args = parser().parse_args()
-    config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
+    config = preset_config(args)
     cache = tempfile.mkdtemp(prefix="rcpo_jax_cache_")
     base = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
     on = {**base, "RCPO_JAX_COMPILATION_CACHE": cache}

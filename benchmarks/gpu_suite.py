@@ -49,7 +49,7 @@ import sys
 import tarfile
 import time
 
-from benchmarks.common import parse_sets, table
+from benchmarks.common import preset_config, table
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = "--set total_timesteps=2048 --set num_envs=16 --set update_epochs=1 --set num_minibatches=2"
@@ -198,9 +198,7 @@ def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None
 def check() -> list[str]:
     """Every section's command lines (device and toy) parsed by the script's own `parser()`,
     and the Config each starts from built (the script's `prepare(args)` where it has one, else
-    its `--preset` with `--set` and `--steps`). Returns the problems found; nothing compiles."""
-    from rcpo_jax import Config
-
+    its `preset_config`). Returns the problems found; nothing compiles."""
     problems = []
     for name, (full, tiny, _, _) in SECTIONS.items():
         for kind, line in (("device", full), ("toy", tiny)):
@@ -215,9 +213,7 @@ def check() -> list[str]:
                 if hasattr(script, "prepare"):
                     script.prepare(args)
                 elif getattr(args, "preset", None):
-                    config = parse_sets(args.set, Config.preset(args.preset))
-                    if getattr(args, "steps", None):
-                        config.replace(total_timesteps=args.steps)
+                    preset_config(args)
             except (SystemExit, Exception) as e:  # argparse exits; a Config raises ValueError
                 said = errors.getvalue().strip().splitlines()[-1:] or [f"{type(e).__name__}: {e}"]
                 problems.append(f"{name} ({kind}): {said[0]}")

@@ -21,7 +21,7 @@ import os
 import time
 
 import rcpo_jax
-from benchmarks.common import parse_sets, table, write
+from benchmarks.common import preset_config, table, write
 from rcpo_jax.lambda_profile import plot_profile
 
 
@@ -52,7 +52,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main() -> None:
     args = parser().parse_args()
-    config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
+    config = preset_config(args)
 
     def run(config, lambdas, learned):
         run_dir = args.run_dir and os.path.join(args.run_dir, config.advantage)

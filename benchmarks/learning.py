@@ -53,8 +53,6 @@ def main() -> None:
     args, config = parse_run(parser())
     if config is None:
         return
-    if args.steps is not None:
-        config = config.replace(total_timesteps=args.steps)
     train_and_record(
         f"learning-{args.preset}", args.preset, config,
         members(args.seeds, args.figure, args.figure_seeds, args.rcpo_lr, args.first_seed),

@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 import rcpo_jax
-from benchmarks.common import mean_std, parse_sets, table, write
+from benchmarks.common import mean_std, preset_config, table, write
 
 # OmniSafe's benchmarks/on-policy/README.md, Table 2, SafetyHalfCheetahVelocity-v1 (1e7 steps,
 # cost limit 25, their CPU runs): (reward mean, std, cost mean, std).
@@ -163,17 +163,16 @@ def parser() -> argparse.ArgumentParser:
 
 def prepare(args: argparse.Namespace) -> tuple[rcpo_jax.Config, dict]:
     """(the Config every row starts from, the rows asked for), validated, nothing compiled."""
-    config = parse_sets(args.set, rcpo_jax.Config.preset(args.preset))
-    config = config.replace(total_timesteps=args.steps)
+    config = preset_config(args)  # with --steps
     table_rows = rows(args.lagrange_lr, args.pid_kp)
     if args.rows:
         unknown = sorted(set(args.rows) - set(table_rows))
         if unknown:
             raise SystemExit(f"--rows: {unknown[0]!r} is not one of {list(table_rows)}")
         table_rows = {k: v for k, v in table_rows.items() if k in args.rows}
-    for advantage, (_, axes) in sweeps(table_rows, args.seeds, args.first_seed).items():
-        for values in zip(*axes.values(), strict=True):  # every member's Config validates
-            config.replace(advantage=advantage, **dict(zip(axes, values, strict=True)))
+    for advantage, (names, axes) in sweeps(table_rows, args.seeds, args.first_seed).items():
+        for i in range(len(names)):  # every member's Config validates
+            config.replace(advantage=advantage).member(axes, i)
     return config, table_rows
 
 
