@@ -13,7 +13,7 @@ import pytest
 from extras import extra
 
 import rcpo_jax
-from rcpo_jax import Config, acting, envs, normalize, ppo
+from rcpo_jax import Config, acting, envs, ppo
 
 gymnax = extra("gymnax")
 brax_envs = extra("brax.envs")
@@ -287,18 +287,17 @@ def test_cli_trains_saves_and_evaluates_a_wrapped_env_through_import(tmp_path):
 @pytest.mark.timeout(240)
 def test_playground_env_renders_through_its_own_renderer(playground_pair, monkeypatch):
     from rcpo_jax.policy_io import Policy
+    from rcpo_jax.program import make_program
     from rcpo_jax.rendering import rollout_states
+    from rcpo_jax.result import params_of
 
     raw, env = playground_pair
     name = _register("test_playground_cartpole", env)
     config = Config(env=name, total_timesteps=8 * 16, num_envs=8, num_steps=16)
     # An untrained policy (the rendering is the point; training would compile a PPO program
-    # for nothing): the actor's initial parameters, no observation statistics.
-    actor, _ = acting.make_networks(config, env)
-    params = actor.init(jax.random.PRNGKey(0), jnp.zeros((env.observation_size,)))
-    params["params"]["log_std"] = jnp.zeros((env.action_size,))
-    stats = normalize.RunningStats.zeros(env.observation_size)
-    policy = Policy(config=config, params={"actor": params, "obs_stats": stats})
+    # for nothing): the training program's own initial state, as a Result's params hold it.
+    state = jax.jit(make_program(config).init)(config.hyperparams())
+    policy = Policy(config=config, params=params_of(state))
     states, totals = rollout_states(policy, env, steps=12)
     assert totals["steps"] == 12 and env.frame_seconds == pytest.approx(float(raw.dt))
     seen = []

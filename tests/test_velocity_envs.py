@@ -56,12 +56,9 @@ ANT_CONTACT = pytest.mark.xfail(
 )
 
 
-MARKS = {"ant_velocity": ANT_CONTACT}
-
-
 def parity(names):
     """The suite's names, Ant's marked with the open contact discrepancy."""
-    return [pytest.param(n, marks=MARKS[n]) if n in MARKS else n for n in names]
+    return [pytest.param(n, marks=ANT_CONTACT) if n == "ant_velocity" else n for n in names]
 
 
 @functools.cache
