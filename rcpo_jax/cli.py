@@ -443,9 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--simulator",
         default=None,
-        help="mujoco: run the episodes on MuJoCo C via Gymnasium (halfcheetah envs); default: "
-        "the env as trained, on its own simulator (mjx for halfcheetah envs, jax for cartpole "
-        'envs); the JSON\'s "simulator" says which ran',
+        help="mujoco: run the episodes on MuJoCo C via Gymnasium (the MJX envs: halfcheetah "
+        "and the velocity suite); default: the env as trained, on its own simulator (mjx for "
+        'the MJX envs, jax for cartpole envs); the JSON\'s "simulator" says which ran',
     )
     p = sub.add_parser("plot", help="plot return, cost and lambda of a run directory")
     p.add_argument("--run-dir", required=True, help="a run directory (train/sweep --run-dir)")
