@@ -14,7 +14,9 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
      with its PNGs;
   2. throughput: raw MJX, this library at 1/8/32/128 members, Brax PPO at a matched batch,
      CartPole against the PureJaxRL-style peer;
-  3. compile_time: the HalfCheetah program's compile time, cold and from the persistent cache;
+  3. cartpole_extras: CartPole at equal work (the peer with each of this library's extras,
+     `throughput --sections cartpole_extras`); compile_time: the HalfCheetah program's
+     compile time, cold and from the persistent cache;
   4. profile_fine: HalfCheetah's lambda profile near the torque limit (issue 26:
      `lambda_profile --preset halfcheetah-fast`, fixed lambdas 0.1 to 0.3 in steps of 0.02,
      RCPO at lr 0.02 and 0.1 and PID (K_i 0.02, K_p 0.2) in the same program, PPO-Lag at lr
@@ -79,6 +81,8 @@ SECTIONS = {
         "throughput --sections cartpole --repeats 1 --cartpole-updates 2 --cartpole-members 1",
         120, 0.3,
     ),
+    # issue 28's CartPole at equal work: 7 small programs per member count (1 and 8)
+    "cartpole_extras": ("throughput --sections cartpole_extras", None, 60, 0.15),
     "compile_time": (
         "compile_cache --preset halfcheetah-fast",
         "compile_cache --preset cartpole-seed --set total_timesteps=4096",

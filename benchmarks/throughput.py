@@ -16,6 +16,8 @@
 - cartpole: rcpo_jax's CartPole defaults as sweeps of `--cartpole-members` members, and
   beside them (where gymnax is installed) the PureJaxRL-style peer in peer_ppo.py on gymnax
   CartPole-v1, same env count, steps, epochs, minibatches and network.
+- cartpole_extras: CartPole at equal work, the peer with each of rcpo_jax's extras switched
+  on alone and all together (`peer_ppo.EXTRAS`), beside rcpo_jax (not run by default).
 - velocity: for each env of the Safety-Gymnasium velocity suite, raw MJX steps/s and
   rcpo_jax training steps/s of its `<env>-velocity-fast` preset, all at one size
   (`--velocity-envs` x `--velocity-steps`); not run by default (`--sections velocity`).
@@ -251,19 +253,41 @@ def brax_section(args, total_envs: int) -> list[dict]:
     return rows
 
 
-def cartpole_section(args) -> list[dict]:
-    """rcpo_jax's CartPole sweeps, and the PureJaxRL-style peer beside them (gymnax's env)."""
+def _peer():
+    """peer_ppo, or None where gymnax (the peer's env) is not installed."""
     try:
-        import gymnax  # noqa: F401  (the peer's env)
+        import gymnax  # noqa: F401
 
         from benchmarks import peer_ppo
     except ModuleNotFoundError:
-        peer_ppo = None
+        return None
+    return peer_ppo
+
+
+CARTPOLE = rcpo_jax.Config(total_timesteps=8 * 128 * 1000)  # the library's CartPole defaults
+
+
+def peer_rate(peer_ppo, members: int, updates: int, repeats: int, extras=()) -> dict:
+    """Steps/s (all members together) and compile time of the peer as a vmap over seeds."""
+    train = peer_ppo.make_train(total_timesteps=updates * CARTPOLE.batch_size, extras=extras)
+    keys = jax.random.split(jax.random.PRNGKey(0), members)
+    start = time.perf_counter()
+    compiled = jax.jit(jax.vmap(train)).lower(keys).compile()
+    compile_s = time.perf_counter() - start
+    call = functools.partial(compiled, keys)
+    timed(call)  # warm-up
+    times = sorted(timed(call)[1] for _ in range(repeats))
+    return {"sps": members * updates * CARTPOLE.batch_size / times[len(times) // 2],
+            "compile_s": compile_s}  # fmt: skip
+
+
+def cartpole_section(args) -> list[dict]:
+    """rcpo_jax's CartPole sweeps, and the PureJaxRL-style peer beside them (gymnax's env)."""
+    peer_ppo = _peer()
     rows = []
-    config = rcpo_jax.Config(total_timesteps=8 * 128 * 1000)
     updates = args.cartpole_updates
     for members in args.cartpole_members:
-        ours = sweep_rate(config, members, updates, args.repeats)
+        ours = sweep_rate(CARTPOLE, members, updates, args.repeats)
         row = {
             "what": f"cartpole {members} member(s)",
             "members": members,
@@ -273,17 +297,8 @@ def cartpole_section(args) -> list[dict]:
         if peer_ppo is None:
             row["peer"] = "gymnax is not installed (the peer's env)"
         else:
-            peer = jax.jit(
-                jax.vmap(peer_ppo.make_train(total_timesteps=updates * config.batch_size))
-            )
-            keys = jax.random.split(jax.random.PRNGKey(0), members)
-            start = time.perf_counter()
-            compiled = peer.lower(keys).compile()
-            row["peer_compile_s"] = time.perf_counter() - start
-            call = functools.partial(compiled, keys)
-            timed(call)  # warm-up
-            times = sorted(timed(call)[1] for _ in range(args.repeats))
-            row["peer_sps"] = members * updates * config.batch_size / times[len(times) // 2]
+            peer = peer_rate(peer_ppo, members, updates, args.repeats)
+            row["peer_sps"], row["peer_compile_s"] = peer["sps"], peer["compile_s"]
             row["ratio"] = row["rcpo_jax_sps"] / row["peer_sps"]
         rows.append(row)
     one = rows[0]["rcpo_jax_sps"] / rows[0]["members"]
@@ -292,11 +307,43 @@ def cartpole_section(args) -> list[dict]:
     return rows
 
 
+def cartpole_extras_section(args) -> list[dict]:
+    """CartPole at equal work: the peer bare, with each of rcpo_jax's extras alone
+    (`peer_ppo.EXTRAS`) and with all of them, beside rcpo_jax, per member count.
+
+    `vs_bare` is a row's rate over the bare peer's (an extra's cost is 1 - vs_bare);
+    rcpo_jax's `vs_all_extras` is the equal-work ratio. The variants run interleaved
+    within a member count, so that a change in the machine's load touches all of them.
+    """
+    peer_ppo = _peer()
+    if peer_ppo is None:
+        raise SystemExit("cartpole_extras: needs gymnax (the peer's env): pip install gymnax")
+    variants = [("peer bare", ()), *((f"peer + {e}", (e,)) for e in peer_ppo.EXTRAS),
+                ("peer + all extras", peer_ppo.EXTRAS)]  # fmt: skip
+    rows = []
+    for members in args.cartpole_members:
+        group = []
+        for what, extras in variants:
+            rate = peer_rate(peer_ppo, members, args.cartpole_updates, args.repeats, extras)
+            group.append({"what": what, "members": members, "extras": list(extras),
+                          "sps": rate["sps"], "compile_s": rate["compile_s"]})  # fmt: skip
+        ours = sweep_rate(CARTPOLE, members, args.cartpole_updates, args.repeats)
+        group.append({"what": "rcpo_jax", "members": members, "extras": list(peer_ppo.EXTRAS),
+                      "sps": ours["steps_per_s"], "compile_s": ours["compile_s"]})  # fmt: skip
+        bare, full = group[0]["sps"], group[-2]["sps"]
+        for row in group:
+            row["vs_bare"] = row["sps"] / bare
+        group[-1]["vs_all_extras"] = group[-1]["sps"] / full
+        rows += group
+    return rows
+
+
 SECTIONS = {
     "cartpole": cartpole_section,
     "halfcheetah": halfcheetah_section,
     "brax": lambda args: brax_section(args, args.brax_envs or 8 * args.envs_per_member),
     "velocity": velocity_section,
+    "cartpole_extras": cartpole_extras_section,
 }
 DEFAULT_SECTIONS = ["cartpole", "halfcheetah", "brax"]
 

@@ -231,9 +231,49 @@ def test_groups_table_and_set_flags_by_hand():
 def test_throughput_sections_are_named_functions():
     from benchmarks import throughput
 
-    assert list(throughput.SECTIONS) == ["cartpole", "halfcheetah", "brax", "velocity"]
-    assert throughput.DEFAULT_SECTIONS == ["cartpole", "halfcheetah", "brax"]  # velocity: asked for
+    assert list(throughput.SECTIONS) == [
+        "cartpole", "halfcheetah", "brax", "velocity", "cartpole_extras"
+    ]  # fmt: skip
+    # velocity and cartpole_extras: asked for
+    assert throughput.DEFAULT_SECTIONS == ["cartpole", "halfcheetah", "brax"]
     args = throughput.parser().parse_args(["--sections", "cartpole", "--cartpole-members", "1"])
     assert args.sections == ["cartpole"] and args.cartpole_members == [1]
     with pytest.raises(SystemExit):
         throughput.parser().parse_args(["--sections", "nope"])
+
+
+@pytest.mark.timeout(300)
+def test_peer_extras_do_the_bare_peers_arithmetic_where_they_should():
+    """The CartPole peer's extras (issue 28's equal work): the truncation bootstrap over the
+    final observation, GAE's second mask and the cost path at lambda 0 change nothing while
+    no episode is truncated (2 updates of 128 steps: none reaches 500) and the multiplier
+    cannot rise (an infinite limit), so the peer with them must train exactly as the bare
+    one; with every extra on, the multiplier under a violated limit rises by hand's step."""
+    pytest.importorskip("gymnax")  # the peer's env (a dev extra: CI has it)
+    import jax
+    import numpy as np
+
+    from benchmarks import peer_ppo
+
+    key = jax.random.PRNGKey(3)
+    steps = 2 * 8 * 128
+
+    def run(extras, **kw):
+        train = peer_ppo.make_train(total_timesteps=steps, extras=extras, **kw)
+        return jax.jit(train)(key)[1]
+
+    bare = run(())
+    same = run(("final_obs", "two_masks", "cost"), cost_limit=float("inf"))
+    np.testing.assert_allclose(np.asarray(same), np.asarray(bare), rtol=1e-5)
+    everything = run(peer_ppo.EXTRAS, cost_limit=-2.0, lagrange_lr=0.5)
+    ret, last_return, last_length, lam, ev, entropy, kl, clip, grad_norm = map(
+        np.asarray, everything
+    )
+    assert np.all(np.isfinite([last_return, last_length, ev, entropy, kl, clip, grad_norm]))
+    # x stays within +-2.4 on CartPole, so C - (-2) lies in (-0.4, 4.4): lambda rises each
+    # update by 0.5 (C + 2) > 0, and never by more than 0.5 x 4.4
+    steps_taken = np.diff(np.concatenate([[0.0], lam]))
+    assert np.all(steps_taken > 0) and np.all(steps_taken < 0.5 * 4.4)
+    assert np.all(last_length >= 8) and np.all(last_return == last_length)  # reward 1 a step
+    with pytest.raises(ValueError, match="allowed: \\['final_obs'"):
+        peer_ppo.make_train(extras=("nope",))
