@@ -114,10 +114,8 @@ def make_train(
     def schedule(count):
         return lr * (1.0 - (count // (num_minibatches * update_epochs)) / num_updates)
 
-    def make_tx():
-        return optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(schedule, eps=1e-5))
-
-    tx = make_tx()
+    # one transformation; with two trees each tree gets its own state of it
+    tx = optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(schedule, eps=1e-5))
     if two_trees:
         actor, critic = Actor(num_actions), Critic()
 

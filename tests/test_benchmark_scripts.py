@@ -247,8 +247,9 @@ def test_peer_extras_do_the_bare_peers_arithmetic_where_they_should():
     """The CartPole peer's extras (issue 28's equal work): the truncation bootstrap over the
     final observation, GAE's second mask and the cost path at lambda 0 change nothing while
     no episode is truncated (2 updates of 128 steps: none reaches 500) and the multiplier
-    cannot rise (an infinite limit), so the peer with them must train exactly as the bare
-    one; with every extra on, the multiplier under a violated limit rises by hand's step."""
+    cannot rise (an infinite limit), so the peer with them must train as the bare one (to
+    1e-5); with every extra on, the multiplier under a violated limit rises every update,
+    by no more than the cart's position range allows."""
     pytest.importorskip("gymnax")  # the peer's env (a dev extra: CI has it)
     import jax
     import numpy as np
