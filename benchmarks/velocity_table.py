@@ -1,20 +1,25 @@
-"""The Safety-Gymnasium velocity table: PPO, RCPO, PPO-Lag and PID-Lag in sweeps, beside OmniSafe.
+"""The Safety-Gymnasium velocity table: PPO, RCPO, PPO-Lag, PID-Lag and the ALGORITHMS family
+in sweeps, beside OmniSafe.
 
-    python -m benchmarks.velocity_table [--seeds 3] [--steps 1000000] [--run-dir DIR]
+    python -m benchmarks.velocity_table [--seeds 3] [--steps 1000000] [--rows ...] [--run-dir DIR]
 
-On `halfcheetah_velocity` (SafetyHalfCheetahVelocity-v1's cost: 1 when the forward velocity
-exceeds 3.2096 m/s; limit 25 per 1000-step episode, 0.025 per step here). Rows:
+On `halfcheetah_velocity` by default (SafetyHalfCheetahVelocity-v1's cost: 1 when the forward
+velocity exceeds 3.2096 m/s; limit 25 per 1000-step episode, 0.025 per step here). The table's
+own rows, with its multiplier rate `--lagrange-lr`:
   PPO      advantage='penalized', lambda fixed at 0
   RCPO     advantage='penalized', lambda learned (Tessler's RCPO: one critic on r - lambda c)
   PPO-Lag  advantage='cost_critic', lambda learned (a cost critic, A_r - lambda A_c)
   PID-Lag  advantage='cost_critic', PID multiplier (K_p > 0)
-The two 'penalized' rows train as one vmapped sweep, the two 'cost_critic' rows as another
-(`advantage` is static). Every member is evaluated with its deterministic policy on MJX and
-on MuJoCo C (Gymnasium's HalfCheetah-v5, default solver). Episode cost is the cost sum of a
-1000-step episode, as Safety-Gymnasium and OmniSafe count it. With `--run-dir` each sweep
-checkpoints into DIR/<advantage> and a second call resumes it. `--first-seed` adds seeds to a
-table already run; `--markdown` merges a row's members across files. JSON to
-benchmarks/results/.
+and every other `rcpo_jax.ALGORITHMS` entry (PPOLag, CPPOPID, FOCOPS, CUP, P3O, PPOSaute,
+PPOEarlyTerminated, TRPO, TRPOLag, TRPOPID, CPO, PCPO) under its name, with its ALGORITHMS
+defaults over the preset. Rows that compile to one program train as one vmapped sweep (the
+two 'penalized' rows, the two 'cost_critic' rows: `advantage` is static). Every member is
+evaluated with its deterministic policy on MJX and on MuJoCo C (Gymnasium's v4/v5 class).
+Episode cost is the cost sum of a 1000-step episode, as Safety-Gymnasium and OmniSafe count
+it; OmniSafe's Table 2 rows of the env (anchors/) print beside. With `--run-dir` each sweep
+checkpoints into DIR/<label> (a plain-PPO-update sweep's `advantage`, else its first row) and
+a second call resumes it. `--first-seed` adds seeds to a table already run; `--markdown` merges
+a row's members across files. JSON to benchmarks/results/.
 """
 
 from __future__ import annotations
@@ -27,42 +32,68 @@ import numpy as np
 
 import rcpo_jax
 from benchmarks.common import mean_std, preset_config, table, write
+from rcpo_jax.config import group_by_program
 
-# OmniSafe's benchmarks/on-policy/README.md, Table 2, SafetyHalfCheetahVelocity-v1 (1e7 steps,
-# cost limit 25, their CPU runs): (reward mean, std, cost mean, std).
-OMNISAFE = {
-    "PPOLag": (2946, 306, 3.44, 4.77),
-    "FOCOPS": (2965, 290, 2.37, 3.50),
-    "CPPOPID": (2838, 399, 8.06, 9.62),
-    "RCPO (OmniSafe's)": (2441, 452, 9.02, 9.34),
-    "PPO": (6922, 1722, 919, 173),
-}
+# OmniSafe's benchmarks/on-policy/README.md (May 2023), Table 2: 1e7 steps, cost limit 25 per
+# 1000-step episode, 5 seeds, their CPU runs; transcribed in anchors/ (its README says how).
+ANCHORS = os.path.join(os.path.dirname(__file__), "anchors", "omnisafe_velocity_table2.csv")
+SAFETY_NAMES = {"halfcheetah": "HalfCheetah", "hopper": "Hopper", "walker2d": "Walker2d",
+                "swimmer": "Swimmer", "ant": "Ant", "humanoid": "Humanoid"}  # fmt: skip
+# This table's own rows, and the OmniSafe row each is read beside.
+TABLE_ROWS = {"PPO": "PPO", "RCPO": "RCPO", "PPO-Lag": "PPOLag", "PID-Lag": "CPPOPID"}
+# Every other ALGORITHMS entry is a row under its own name, with its ALGORITHMS defaults.
+ALGORITHM_ROWS = [n for n in rcpo_jax.ALGORITHMS if n not in ("PPO", "RCPO")]
+UNCONSTRAINED = {"PPO", "TRPO"}  # rows that cannot meet the goal: no constraint
+
+
+def omnisafe(env: str) -> dict[str, tuple[float, float, float, float]]:
+    """Table 2's rows for `env` (`halfcheetah_velocity`...): {algorithm: (reward mean, std,
+    cost mean, std)}."""
+    import csv
+
+    task = f"Safety{SAFETY_NAMES[env.removesuffix('_velocity')]}Velocity-v1"
+    with open(ANCHORS) as f:
+        return {
+            r["algorithm"]: tuple(
+                float(r[k]) for k in ("reward_mean", "reward_std", "cost_mean", "cost_std")
+            )
+            for r in csv.DictReader(f)
+            if r["table"] == "2" and r["env"] == task
+        }
 
 
 def rows(lagrange_lr: float, pid_kp: float) -> dict[str, dict]:
-    """Each row's static `advantage` and its traced multiplier settings."""
-    return {
+    """Each row's Config fields: this table's four (the multiplier at `lagrange_lr`), then
+    every other ALGORITHMS entry with its own defaults."""
+    table = {
         "PPO": dict(advantage="penalized", lagrange_lr=0.0, pid_kp=0.0),
         "RCPO": dict(advantage="penalized", lagrange_lr=lagrange_lr, pid_kp=0.0),
         "PPO-Lag": dict(advantage="cost_critic", lagrange_lr=lagrange_lr, pid_kp=0.0),
         "PID-Lag": dict(advantage="cost_critic", lagrange_lr=lagrange_lr, pid_kp=pid_kp),
     }
+    return table | {name: dict(rcpo_jax.ALGORITHMS[name]) for name in ALGORITHM_ROWS}
 
 
 def sweeps(
-    table_rows: dict[str, dict], seeds: int, first_seed: int = 0
-) -> dict[str, tuple[list[str], dict]]:
-    """{advantage: (row name of each member, sweep axes)}: one sweep per static advantage."""
-    out: dict[str, tuple[list[str], dict]] = {}
-    for name, row in table_rows.items():
-        names, axes = out.setdefault(
-            row["advantage"], ([], {"seed": [], "lagrange_lr": [], "pid_kp": []})
-        )
-        for seed in range(first_seed, first_seed + seeds):
-            names.append(name)
-            axes["seed"].append(seed)
-            axes["lagrange_lr"].append(row["lagrange_lr"])
-            axes["pid_kp"].append(row["pid_kp"])
+    config: rcpo_jax.Config, table_rows: dict[str, dict], seeds: int, first_seed: int = 0
+) -> dict[str, tuple[list[str], rcpo_jax.Config, dict]]:
+    """{label: (row name of each member, the sweep's config, its axes)}: one sweep per
+    compiled program (`group_by_program`), seeds on the axes. A sweep of plain PPO updates is
+    labelled by its `advantage` (its run-dir folder, as before other rows came), any other
+    by its first row's name."""
+    names = [name for name in table_rows for _ in range(seeds)]
+    configs = [
+        config.replace(**row, seed=seed)
+        for row in table_rows.values()
+        for seed in range(first_seed, first_seed + seeds)
+    ]
+    out = {}
+    for first, axes, indices in group_by_program(configs):
+        plain = first.static_key() == config.replace(advantage=first.advantage).static_key()
+        label = first.advantage if plain else names[indices[0]]
+        if not axes:  # one member: a sweep of one still (the table reads members)
+            axes = {"seed": [first.seed]}
+        out[label] = ([names[i] for i in indices], first, axes)
     return out
 
 
@@ -88,6 +119,13 @@ def _comparable(data: dict) -> dict:
     """What must agree for two runs' members to be one row: everything but the seeds."""
     config = {k: v for k, v in data["config"].items() if k != "seed"}
     return {"config": config, "steps": data["steps_per_member"], "device": data["device"]}
+
+
+def _pm(row: dict, key: str, spec: str) -> str:
+    """'mean ± std' of a summary entry, empty where that simulator was not evaluated."""
+    if key not in row:
+        return ""
+    return f"{row[key]:{spec}} ± {row[key + '_std']:{spec}}"
 
 
 def markdown(paths: list[str]) -> str:
@@ -120,24 +158,27 @@ def markdown(paths: list[str]) -> str:
         if len(set(seeds)) < len(seeds):
             raise ValueError(f"row {name!r}: seeds {sorted(seeds)} repeat across its files")
         (row,) = summarize(members, [name])
-        advantage = rows(0.0, 0.0)[name]["advantage"]
-        t = [next(t for t in d["timing"] if t["sweep"] == advantage) for d in found]
+        # The member's sweep (files before ALGORITHMS rows: its table row's `advantage`).
+        labels = [next(m.get("sweep") for m in d["members"] if m["row"] == name)
+                  or rows(0.0, 0.0)[name]["advantage"] for d in found]  # fmt: skip
+        pairs = zip(found, labels, strict=True)
+        t = [next(t for t in d["timing"] if t["sweep"] == x) for d, x in pairs]
         wall = " + ".join(f"{x['wall_s'] / 60:.0f} min ({x['compile_s']:.0f} s)" for x in t)
         device = (
             data["device"]["device_kind"] if data["device"]["platform"] == "gpu" else "2-core CPU"
         )
         lines.append(
             f"| {row['row']} | {row['seeds']} | {data['steps_per_member']:,} "
-            f"| {row['mjx_return']:,.0f} ± {row['mjx_return_std']:,.0f} "
-            f"| {row['mjx_cost']:.2f} ± {row['mjx_cost_std']:.2f} "
-            f"| {row['mujoco_return']:,.0f} ± {row['mujoco_return_std']:,.0f} "
-            f"| {row['mujoco_cost']:.2f} ± {row['mujoco_cost_std']:.2f} | {row['lambda']:.3f} "
-            f"| {wall} | {device} |"
+            f"| {_pm(row, 'mjx_return', ',.0f')} | {_pm(row, 'mjx_cost', '.2f')} "
+            f"| {_pm(row, 'mujoco_return', ',.0f')} | {_pm(row, 'mujoco_cost', '.2f')} "
+            f"| {row['lambda']:.3f} | {wall} | {device} |"
         )
-    for name, (reward, reward_std, cost, cost_std) in OMNISAFE.items():
+    anchors = omnisafe(runs[0]["config"]["env"])
+    for name in [TABLE_ROWS.get(n, n) for n in order if TABLE_ROWS.get(n, n) in anchors]:
+        reward, reward_std, cost, cost_std = anchors[name]
         lines.append(
-            f"| OmniSafe {name} | (Table 2) | 10,000,000 | | | {reward:,} ± {reward_std:,} "
-            f"| {cost} ± {cost_std} | | | their CPU |"
+            f"| OmniSafe {name} | (Table 2) | 10,000,000 | | | {reward:,.0f} ± {reward_std:,.0f} "
+            f"| {cost:.2f} ± {cost_std:.2f} | | | their CPU |"
         )
     return "\n".join(lines)
 
@@ -170,9 +211,9 @@ def prepare(args: argparse.Namespace) -> tuple[rcpo_jax.Config, dict]:
         if unknown:
             raise SystemExit(f"--rows: {unknown[0]!r} is not one of {list(table_rows)}")
         table_rows = {k: v for k, v in table_rows.items() if k in args.rows}
-    for advantage, (names, axes) in sweeps(table_rows, args.seeds, args.first_seed).items():
-        for i in range(len(names)):  # every member's Config validates
-            config.replace(advantage=advantage).member(axes, i)
+    for _, first, axes in sweeps(config, table_rows, args.seeds, args.first_seed).values():
+        for i in range(len(next(iter(axes.values())))):  # every member's Config validates
+            first.member(axes, i)
     return config, table_rows
 
 
@@ -184,11 +225,13 @@ def main() -> None:
     config, table_rows = prepare(args)
 
     members, timings = [], []
-    for advantage, (names, axes) in sweeps(table_rows, args.seeds, args.first_seed).items():
-        run_dir = None if args.run_dir is None else os.path.join(args.run_dir, advantage)
+    for label, (names, first, axes) in sweeps(
+        config, table_rows, args.seeds, args.first_seed
+    ).items():
+        run_dir = None if args.run_dir is None else os.path.join(args.run_dir, label)
         start = time.perf_counter()
         result = rcpo_jax.sweep(
-            config.replace(advantage=advantage),
+            first,
             progress=True,
             run_dir=run_dir,
             resume=run_dir is not None,
@@ -208,7 +251,7 @@ def main() -> None:
         steps = result.num_members * result.trained_updates * config.batch_size
         timings.append(
             {
-                "sweep": advantage,
+                "sweep": label,
                 "members": result.num_members,
                 "wall_s": wall,
                 "compile_s": result.compile_seconds,
@@ -222,13 +265,16 @@ def main() -> None:
         for i, name in enumerate(names):
             m = result.member(i).metrics
             tail = max(1, len(m["rollout_cost"]) // 10)
+            member = first.member(axes, i)
             members.append(
                 {
                     "row": name,
-                    "advantage": advantage,  # the sweep's; `config` below is the base config
-                    "seed": axes["seed"][i],
-                    "lagrange_lr": axes["lagrange_lr"][i],
-                    "pid_kp": axes["pid_kp"][i],
+                    "sweep": label,
+                    "advantage": member.advantage,  # `config` below is the base config
+                    "fields": table_rows[name],  # the row's Config fields over the base
+                    "seed": member.seed,
+                    "lagrange_lr": member.lagrange_lr,
+                    "pid_kp": member.pid_kp,
                     "train_cost_last10": float(np.mean(m["rollout_cost"][-tail:])),
                     "lambda": float(m["lagrange_multiplier"][-1]),
                     "mjx": mjx[i],
@@ -241,7 +287,7 @@ def main() -> None:
     met = [
         r["row"]
         for r in summary
-        if r["row"] != "PPO"
+        if r["row"] not in UNCONSTRAINED
         and all(
             r.get(f"{sim}_return", -np.inf) >= 3000 and r.get(f"{sim}_cost", np.inf) <= limit
             for sim in ("mjx", "mujoco")
@@ -259,7 +305,7 @@ def main() -> None:
         "timing": timings,
         "omnisafe_table2": {
             k: dict(zip(("reward", "reward_std", "cost", "cost_std"), v, strict=True))
-            for k, v in OMNISAFE.items()
+            for k, v in omnisafe(config.env).items()
         },
         "goal": "a constrained row with mean return >= 3000 and mean episode cost <= 25 on both",
         "goal_met_by": met,
@@ -268,8 +314,10 @@ def main() -> None:
     cols = ["row", "seeds", "mjx_return", "mjx_return_std", "mjx_cost", "mjx_cost_std"]
     cols += ["mujoco_return", "mujoco_return_std", "mujoco_cost", "mujoco_cost_std", "lambda"]
     print(table(summary, cols))
+    anchors = omnisafe(config.env)
+    beside = [TABLE_ROWS.get(n, n) for n in table_rows if TABLE_ROWS.get(n, n) in anchors]
     omni = [{"row": f"OmniSafe {k}", "reward": v[0], "std": v[1], "cost": v[2], "cost_std": v[3]}
-            for k, v in OMNISAFE.items()]  # fmt: skip
+            for k, v in ((k, anchors[k]) for k in beside)]  # fmt: skip
     print(table(omni, ["row", "reward", "std", "cost", "cost_std"]))
     print(table(timings, list(timings[0])))
     print(f"goal met by: {met or 'none'}")

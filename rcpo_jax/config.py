@@ -601,6 +601,28 @@ def traced_field_names() -> list[str]:
     return [f.name for f in dataclasses.fields(Config) if not f.metadata["static"]]
 
 
+def group_by_program(
+    configs: Sequence[Config],
+) -> list[tuple[Config, dict[str, list[Any]], list[int]]]:
+    """Configs grouped by the program they compile to (their static fields), in first-seen
+    order: per group (its first config, the sweep axes of the traced fields that differ within
+    the group, the indices of its configs). `sweep(first, **axes).member(j)` trains
+    `configs[indices[j]]`; a group of one has no axes (train it)."""
+    groups: dict[tuple, list[int]] = {}
+    for i, config in enumerate(configs):
+        groups.setdefault(config.static_key(), []).append(i)
+    out = []
+    for indices in groups.values():
+        members = [configs[i] for i in indices]
+        axes = {
+            name: [getattr(c, name) for c in members]
+            for name in traced_field_names()
+            if any(getattr(c, name) != getattr(members[0], name) for c in members[1:])
+        }
+        out.append((members[0], axes, indices))
+    return out
+
+
 def per_constraint_field_names() -> list[str]:
     """Traced fields that take one value per constraint."""
     return [f.name for f in dataclasses.fields(Config) if f.metadata.get("per_constraint")]

@@ -14,7 +14,7 @@ import pytest
 import rcpo_jax
 from rcpo_jax import Config, acting, first_order, networks, ppo, updates
 from rcpo_jax.algorithms import ALGORITHMS
-from rcpo_jax.config import traced_field_names
+from rcpo_jax.config import group_by_program
 from rcpo_jax.envs import transforms
 from rcpo_jax.envs.probe import BinaryBandit
 
@@ -435,25 +435,15 @@ HOLDING = ["RCPO", "PPOLag", "CPPOPID", "FOCOPS", "CUP", "P3O", "PPOSaute", "PPO
 @pytest.fixture(scope="module")
 def held():
     """Every entry on HOLD: one sweep per static configuration (the compiled programs shared)."""
-    configs = {name: HOLD.replace(**ALGORITHMS[name]) for name in ["PPO", *HOLDING]}
-    groups: dict[tuple, list[str]] = {}
-    for name, config in configs.items():
-        groups.setdefault(config.static_key(), []).append(name)
+    names = ["PPO", *HOLDING]
     metrics = {}
-    for names in groups.values():
-        first = configs[names[0]]
-        axes = {
-            f: [getattr(configs[n], f) for n in names]
-            for f in traced_field_names()
-            if len({getattr(configs[n], f) for n in names}) > 1
-        }
-        result = rcpo_jax.sweep(first, progress=False, **axes) if axes else None
-        if result is None:
-            one = rcpo_jax.train(first, progress=False)
-            metrics[names[0]] = one.metrics
+    for first, axes, indices in group_by_program([HOLD.replace(**ALGORITHMS[n]) for n in names]):
+        if not axes:  # configs alike: one run serves them all
+            one = rcpo_jax.train(first, progress=False).metrics
+            metrics.update({names[i]: one for i in indices})
             continue
-        for i, name in enumerate(names):
-            metrics[name] = result.member(i).metrics
+        result = rcpo_jax.sweep(first, progress=False, **axes)
+        metrics.update({names[i]: result.member(j).metrics for j, i in enumerate(indices)})
     return metrics
 
 

@@ -169,6 +169,35 @@ def test_velocity_table_merges_a_rows_seeds_across_files(tmp_path):
         velocity_table.markdown([paths[0], paths[3]])
 
 
+@pytest.mark.timeout(60)
+def test_velocity_table_rows_are_its_own_four_and_the_algorithm_family_one_sweep_per_program():
+    import rcpo_jax
+    from benchmarks import velocity_table
+
+    config = rcpo_jax.Config.preset("halfcheetah-velocity-fast", total_timesteps=4096)
+    table_rows = velocity_table.rows(0.005, 0.05)
+    assert set(table_rows) == {"PPO", "RCPO", "PPO-Lag", "PID-Lag"} | (
+        set(rcpo_jax.ALGORITHMS) - {"PPO", "RCPO"}
+    )
+    asked = {k: table_rows[k] for k in ("PPO", "RCPO", "PPO-Lag", "PID-Lag", "FOCOPS", "CPO")}
+    sweeps = velocity_table.sweeps(config, asked, seeds=2, first_seed=4)
+    # The table's rows keep their run-dir folders; FOCOPS and CPO compile programs of their own.
+    assert list(sweeps) == ["penalized", "cost_critic", "FOCOPS", "CPO"]
+    names, first, axes = sweeps["penalized"]
+    assert names == ["PPO", "PPO", "RCPO", "RCPO"] and axes["seed"] == [4, 5, 4, 5]
+    assert axes["lagrange_lr"] == [0.0, 0.0, 0.005, 0.005]
+    names, first, axes = sweeps["CPO"]
+    assert names == ["CPO", "CPO"] and first.policy_update == "cpo"
+    member = first.member(axes, 1)
+    assert member == config.replace(**rcpo_jax.ALGORITHMS["CPO"], seed=5)
+    # One seed of one row is still a sweep (of one member): the table reads members.
+    assert velocity_table.sweeps(config, {"CUP": table_rows["CUP"]}, 1)["CUP"][2] == {"seed": [0]}
+    # OmniSafe's Table 2 for each of the six envs, 20 algorithms each.
+    for env in rcpo_jax.envs.VELOCITY_SUITE:
+        assert len(velocity_table.omnisafe(env)) == 20, env
+    assert velocity_table.omnisafe("halfcheetah_velocity")["FOCOPS"] == (2965.2, 290.43, 2.37, 3.5)
+
+
 def test_sb3_summarizes_returns_and_flips_by_hand():
     from benchmarks import sb3 as sb3_learning
 

@@ -185,3 +185,23 @@ def test_validation_checks_each_fields_declared_allowed_values():
     assert Config(gamma=1.0).gamma == 1.0 and Config(gae_lambda=0.0).gae_lambda == 0.0
     assert Config(seed=2**32 - 1).seed == 2**32 - 1 and Config(lagrange_max=math.inf)
     assert str(declared["gamma"]) == "in (0, 1]" and str(declared["lagrange_lr"]) == ">= 0"
+
+
+def test_configs_group_by_the_program_they_compile_to():
+    from rcpo_jax.config import group_by_program
+
+    base = Config(num_envs=4, num_steps=8)
+    configs = [
+        base.replace(seed=0),
+        base.replace(advantage="cost_critic"),
+        base.replace(seed=1, lagrange_lr=0.5),
+        base.replace(advantage="cost_critic", seed=3),
+        base.replace(hidden_sizes=(8,)),
+    ]
+    groups = group_by_program(configs)
+    assert [indices for _, _, indices in groups] == [[0, 2], [1, 3], [4]]
+    # Only the traced fields that differ within a group are axes; the first config is the base.
+    (first, axes, _), (_, cost_axes, _), (_, alone, _) = groups
+    assert first == configs[0] and axes == {"seed": [0, 1], "lagrange_lr": [0.0, 0.5]}
+    assert cost_axes == {"seed": [0, 3]} and alone == {}
+    assert [first.member(axes, j) for j in range(2)] == [configs[0], configs[2]]
