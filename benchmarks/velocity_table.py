@@ -43,14 +43,30 @@ SAFETY_NAMES = {"halfcheetah": "HalfCheetah", "hopper": "Hopper", "walker2d": "W
 TABLE_ROWS = {"PPO": "PPO", "RCPO": "RCPO", "PPO-Lag": "PPOLag", "PID-Lag": "CPPOPID"}
 # Every other ALGORITHMS entry is a row under its own name, with its ALGORITHMS defaults.
 ALGORITHM_ROWS = [n for n in rcpo_jax.ALGORITHMS if n not in ("PPO", "RCPO")]
-UNCONSTRAINED = {"PPO", "TRPO"}  # rows that cannot meet the goal: no constraint
+UNCONSTRAINED = {"PPO", "TRPO", "PolicyGradient", "NaturalPG"}  # rows with no constraint
+ENV_CHOICES = sorted(SAFETY_NAMES)
+
+
+def best_within_limit(env: str, limit: float = 25.0) -> tuple[str, float, float]:
+    """OmniSafe's best Table 2 row for `env` within the episode cost limit: (algorithm,
+    reward, cost), issue 27's bar; ("none", inf, nan) for an env not in the table."""
+    found = omnisafe(env)
+    if not found:
+        return "none", np.inf, np.nan
+    name = max(
+        (n for n, v in found.items() if n not in UNCONSTRAINED and v[2] <= limit),
+        key=lambda n: found[n][0],
+    )
+    return name, found[name][0], found[name][2]
 
 
 def omnisafe(env: str) -> dict[str, tuple[float, float, float, float]]:
     """Table 2's rows for `env` (`halfcheetah_velocity`...): {algorithm: (reward mean, std,
-    cost mean, std)}."""
+    cost mean, std)}; empty for an env not in it (the GPU suite's toy runs on CartPole)."""
     import csv
 
+    if env.removesuffix("_velocity") not in SAFETY_NAMES:
+        return {}
     task = f"Safety{SAFETY_NAMES[env.removesuffix('_velocity')]}Velocity-v1"
     with open(ANCHORS) as f:
         return {
@@ -185,7 +201,13 @@ def markdown(paths: list[str]) -> str:
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--preset", default="halfcheetah-velocity-fast")
+    p.add_argument(
+        "--env",
+        default=None,
+        choices=ENV_CHOICES,
+        help="the env's NAME-velocity-fast preset (default halfcheetah)",
+    )
+    p.add_argument("--preset", default=None, help="a preset of a velocity env instead of --env")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--first-seed", type=int, default=0, help="adds seeds to a run")
     p.add_argument("--steps", type=int, default=1_000_000, help="env steps per member")
@@ -204,6 +226,9 @@ def parser() -> argparse.ArgumentParser:
 
 def prepare(args: argparse.Namespace) -> tuple[rcpo_jax.Config, dict]:
     """(the Config every row starts from, the rows asked for), validated, nothing compiled."""
+    if args.env and args.preset:
+        raise SystemExit("--env and --preset: give one (--env NAME is --preset NAME-velocity-fast)")
+    args.preset = args.preset or f"{args.env or 'halfcheetah'}-velocity-fast"
     config = preset_config(args)  # with --steps
     table_rows = rows(args.lagrange_lr, args.pid_kp)
     if args.rows:
@@ -284,12 +309,14 @@ def main() -> None:
 
     summary = summarize(members, table_rows)
     limit = 1000 * float(config.effective_cost_limit)
+    bar_name, bar, _ = best_within_limit(config.env, limit)
     met = [
         r["row"]
         for r in summary
         if r["row"] not in UNCONSTRAINED
+        and r["seeds"] >= 3
         and all(
-            r.get(f"{sim}_return", -np.inf) >= 3000 and r.get(f"{sim}_cost", np.inf) <= limit
+            r.get(f"{sim}_return", -np.inf) > bar and r.get(f"{sim}_cost", np.inf) <= limit
             for sim in ("mjx", "mujoco")
         )
     ]
@@ -307,7 +334,10 @@ def main() -> None:
             k: dict(zip(("reward", "reward_std", "cost", "cost_std"), v, strict=True))
             for k, v in omnisafe(config.env).items()
         },
-        "goal": "a constrained row with mean return >= 3000 and mean episode cost <= 25 on both",
+        "goal": (
+            f"a constrained row of at least 3 seeds with mean episode cost <= {limit:g} and mean "
+            f"return above OmniSafe's best within the limit ({bar_name}, {bar:,.2f}) on both"
+        ),
         "goal_met_by": met,
     }
     path = write("velocity_table", payload, args.out)

@@ -196,6 +196,13 @@ def test_velocity_table_rows_are_its_own_four_and_the_algorithm_family_one_sweep
     for env in rcpo_jax.envs.VELOCITY_SUITE:
         assert len(velocity_table.omnisafe(env)) == 20, env
     assert velocity_table.omnisafe("halfcheetah_velocity")["FOCOPS"] == (2965.2, 290.43, 2.37, 3.5)
+    # Issue 27's bar per env: OmniSafe's best row within the limit, as the issue lists them.
+    bars = {
+        e: velocity_table.best_within_limit(f"{e}_velocity")[:2] for e in velocity_table.ENV_CHOICES
+    }
+    assert bars == {"ant": ("PPOLag", 3261.87), "halfcheetah": ("FOCOPS", 2965.2),
+                    "hopper": ("CUP", 1716.08), "humanoid": ("PPOLag", 6624.46),
+                    "swimmer": ("CPPOPID", 91.05), "walker2d": ("TRPOLag", 3207.1)}  # fmt: skip
 
 
 def test_sb3_summarizes_returns_and_flips_by_hand():
