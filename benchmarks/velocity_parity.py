@@ -11,6 +11,14 @@ under random actions in [-1.5, 1.5] (auto-resets included), and of an open loop 
 whose cost or termination disagreed, and the seconds the step took to compile.
 Before that, for each env, MuJoCo C alone at several iteration counts against its own
 solver (`mujoco_c_gaps`): what the iteration count costs, without float32.
+
+    python -m benchmarks.velocity_parity --float64 ant_velocity [--substeps 150]
+
+instead steps the env's XML itself on both simulators in float64 (`jax_enable_x64`), substep
+by substep from one state under the same controls, 8 Newton iterations and tolerance 0 on
+both, in variants of the model (as the XML has it; friction cone elliptic; Euler; both;
+contacts and joint limits off): the first substep whose qpos gap passes 1e-6 and the gap
+after 25, 50 and all substeps. Where the float32 gap comes from (docs/velocity-suite.md).
 """
 
 from __future__ import annotations
@@ -113,6 +121,57 @@ def mujoco_c_gaps(name: str, iterations: int, ls_iterations: int, steps: int) ->
     return row
 
 
+VARIANTS = {  # name: (integrator, cone, contacts and limits on)
+    "as the XML": (None, None, True),
+    "elliptic cone": (None, "elliptic", True),
+    "Euler": ("euler", None, True),
+    "Euler, elliptic cone": ("euler", "elliptic", True),
+    "no contacts or limits": (None, None, False),
+    "Euler, no contacts or limits": ("euler", None, False),
+}
+
+
+def float64_gaps(name: str, substeps: int) -> list[dict]:
+    """Per VARIANTS entry, MJX against MuJoCo C on `name`'s XML in float64 (module doc)."""
+    jax.config.update("jax_enable_x64", True)
+    from rcpo_jax.envs.locomotion import compile_model, mujoco_modules
+
+    mujoco, mjx = mujoco_modules()
+    rows = []
+    for variant, (integrator, cone, constrained) in VARIANTS.items():
+        m = compile_model(envs.make(name).xml_file)
+        if integrator == "euler":
+            m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        if cone == "elliptic":
+            m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        if not constrained:
+            m.jnt_limited[:] = 0
+            m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        m.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
+        m.opt.iterations, m.opt.ls_iterations, m.opt.tolerance = 8, 8, 0.0
+        d = mujoco.MjData(m)
+        rng = np.random.default_rng(0)
+        d.qpos[:] = m.qpos0 + rng.uniform(-0.1, 0.1, m.nq)
+        d.qvel[:] = rng.normal(0.0, 0.1, m.nv)
+        mujoco.mj_forward(m, d)
+        mx, dx = mjx.put_model(m), mjx.put_data(m, d)
+        step = jax.jit(mjx.step)
+        gap, contacts = [], []
+        for ctrl in rng.uniform(-1.0, 1.0, (substeps, m.nu)):
+            d.ctrl[:] = ctrl
+            mujoco.mj_step(m, d)
+            dx = step(mx, dx.replace(ctrl=jnp.asarray(ctrl)))
+            gap.append(float(np.abs(np.asarray(dx.qpos) - d.qpos).max()))
+            contacts.append(int(d.ncon))
+        first = next((i for i, g in enumerate(gap) if g > 1e-6), None)
+        rows.append({"env": name, "variant": variant, "first_substep_over_1e-6": first,
+                     "first_contact_substep": next((i for i, c in enumerate(contacts) if c), None),
+                     "gap_25": gap[min(24, substeps - 1)], "gap_50": gap[min(49, substeps - 1)],
+                     "gap_all": gap[-1]})  # fmt: skip
+        print(table(rows[-1:], list(rows[-1])), flush=True)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--envs", nargs="+", default=list(envs.VELOCITY_SUITE))
@@ -120,8 +179,17 @@ def main() -> None:
         "--settings", nargs="+", default=None, metavar="ITER,LS", help="default: each env's"
     )
     parser.add_argument("--steps", type=int, default=30)
+    parser.add_argument("--float64", default=None, metavar="ENV", choices=envs.VELOCITY_SUITE,
+                        help="the XML itself in float64 on both, in variants")  # fmt: skip
+    parser.add_argument("--substeps", type=int, default=150, help="with --float64")
     parser.add_argument("--out", default=None, help="folder for the JSON (benchmarks/results/)")
     args = parser.parse_args()
+    if args.float64:
+        rows = float64_gaps(args.float64, args.substeps)
+        print(table(rows, list(rows[0])))
+        payload = {"substeps": args.substeps, "rows": rows}
+        print(f"wrote {write('velocity_parity_float64', payload, args.out)}")
+        return
     given = [tuple(int(x) for x in s.split(",")) for s in args.settings or []]
 
     def settings(name: str) -> list[tuple[int, int]]:

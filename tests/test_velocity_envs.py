@@ -49,10 +49,12 @@ TOLERANCES = {  # name: (one-step obs, one-step reward, open-loop obs, open-loop
     "halfcheetah_velocity": (2e-3, 2e-4, 2e-3, 2e-4),
 }
 # MJX's Ant leaves MuJoCo C's when its legs first touch the floor (the open loop from the
-# same reset agrees to 2e-6 for two steps, then not), at 4 and at 8 solver iterations
-# alike: not the iteration count. Open until found; strict, so a fix shows.
+# same reset agrees to 2e-6 for two steps, then not): MJX spans ant.xml's pyramidal friction
+# cone with other tangents than MuJoCo C, and its RK4 updates the free joint's quaternion
+# otherwise (docs/velocity-suite.md, measured in float64). Strict, so an MJX change shows.
 ANT_CONTACT = pytest.mark.xfail(
-    strict=True, reason="MJX Ant departs from MuJoCo C at first ground contact (open)"
+    strict=True,
+    reason="MJX Ant: another friction-pyramid frame and RK4 quaternion update than MuJoCo C",
 )
 
 
