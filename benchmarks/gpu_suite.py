@@ -22,7 +22,10 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
      RCPO at lr 0.02 and 0.1 and PID (K_i 0.02, K_p 0.2) in the same program, PPO-Lag at lr
      0.02 as a second one; 3 seeds, 1M steps each: 42 + 3 members, both cost measures);
   5. profile: the coarse profile (lambdas 0 to 10, RCPO at lr 0.02, 3 seeds, 1M steps);
-  6. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left).
+  6. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left);
+  7. velocity_focops, velocity_cup, velocity_cpo, velocity_trpolag, velocity_pcpo,
+     velocity_p3o, velocity_pposaute, velocity_cppopid: one ALGORITHMS row of the velocity
+     table each (3 seeds, 1e7 steps), one per call (`--only`).
 A section starts only if its estimated minimum fits the budget left, and runs for at most its
 share of the budget (shares scaled up when the sections asked for with `--only` claim less
 than the whole) plus what the section before it left unused of its own; the summary says
@@ -104,6 +107,15 @@ SECTIONS = {
         "learning --preset halfcheetah-fast --seeds 3 --steps 5000000 --no-save-policies",
         None, 180, 1.0,
     ),
+    # Issue 27: the algorithm family's HalfCheetah rows, one row (3 seeds, one sweep) per
+    # call, the CPU rows at 1M steps taking 13-16 min per member; a trust-region row costs
+    # more per update (docs/algorithms-trust-region.md).
+    **{
+        f"velocity_{row.lower()}": (
+            f"velocity_table --rows {row} --steps 10000000", None, 300, 1.0
+        )
+        for row in ("FOCOPS", "CUP", "CPO", "TRPOLag", "PCPO", "P3O", "PPOSaute", "CPPOPID")
+    },
 }  # fmt: skip
 
 
