@@ -348,7 +348,8 @@ def main() -> None:
     beside = [TABLE_ROWS.get(n, n) for n in table_rows if TABLE_ROWS.get(n, n) in anchors]
     omni = [{"row": f"OmniSafe {k}", "reward": v[0], "std": v[1], "cost": v[2], "cost_std": v[3]}
             for k, v in ((k, anchors[k]) for k in beside)]  # fmt: skip
-    print(table(omni, ["row", "reward", "std", "cost", "cost_std"]))
+    if omni:  # none for an env outside OmniSafe's table (the GPU suite's toy CartPole)
+        print(table(omni, ["row", "reward", "std", "cost", "cost_std"]))
     print(table(timings, list(timings[0])))
     print(f"goal met by: {met or 'none'}")
     print(f"wrote {path}")
