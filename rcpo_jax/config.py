@@ -191,7 +191,8 @@ class Config:
         "episodes",
         "C for the multiplier step: 'episodes' = mean over episodes finished in the rollout of "
         "each episode's per-step average cost (the seed's); 'rollout' = mean cost over all "
-        "rollout steps",
+        "rollout steps. CPO's and PCPO's c = J_c - d reads the last finished episodes with "
+        "'episodes', this rollout (times max_episode_steps) with 'rollout'",
         OneOf(CONSTRAINT_ESTIMATES),
     )
     advantage: str = _static(

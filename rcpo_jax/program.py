@@ -302,11 +302,12 @@ def make_program(
         )
         estimate = lagrange.estimate(samples, config.constraint_estimate)
         last = _last_episodes(traj, state.last_episodes)
-        constraint = updates.Constraint(
-            lagrange.value(state.lagrange),
-            lagrange.excess(estimate, hp.cost_limit),
-            trust_region.constraint_gap(last.episode_cost, last.episode_length, hp.cost_limit),
-        )
+        excess = lagrange.excess(estimate, hp.cost_limit)
+        if config.constraint_estimate == "rollout":  # static: CPO's c reads the same C
+            gap = trust_region.rollout_constraint_gap(excess, env_hp.max_episode_steps)
+        else:
+            gap = trust_region.constraint_gap(last.episode_cost, last.episode_length, hp.cost_limit)
+        constraint = updates.Constraint(lagrange.value(state.lagrange), excess, gap)
         update = updates.make_update(
             config,
             actor.apply,

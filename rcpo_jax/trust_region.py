@@ -371,6 +371,18 @@ def constraint_gap(
     return jnp.where(jnp.isfinite(gap), gap, 0.0)
 
 
+def rollout_constraint_gap(excess: jax.Array, max_episode_steps: int) -> jax.Array:
+    """`c` from the rollout's own estimate (`constraint_estimate='rollout'`): the episode
+    budget's units, `max_episode_steps * (C - alpha)` with C the rollout's mean per-step cost.
+
+    The finished-episode measure above is as old as the last episode to end: with short
+    rollouts over many envs (256 x 16 steps, 1000-step episodes) it stays the same for 62
+    updates, and CPO keeps recovering from a violation long gone. This one is fresh each
+    update, as OmniSafe's is with its 20,000-step epochs of 1000-step episodes.
+    """
+    return max_episode_steps * excess
+
+
 def make_update(
     config: Any,
     actor_apply: Callable,

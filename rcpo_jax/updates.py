@@ -30,8 +30,9 @@ class Constraint:
 
     multiplier: jax.Array  # lambda, the Lagrange multiplier of this update
     excess: jax.Array  # C - alpha of this rollout's estimate (0 when it has none)
-    # CPO's and PCPO's J_c - d: the last finished episodes' cost minus its budget, in
-    # OmniSafe's episode units (`trust_region.constraint_gap`); 0 before any episode ended.
+    # CPO's and PCPO's J_c - d in OmniSafe's episode units: the last finished episodes' cost
+    # minus its budget (`trust_region.constraint_gap`; 0 before any episode ended), or with
+    # constraint_estimate='rollout' the rollout's (`trust_region.rollout_constraint_gap`).
     gap: Any = 0.0
 
 

@@ -401,6 +401,27 @@ def test_constraint_gap_in_episode_units():
     assert float(trust_region.constraint_gap(jnp.nan, jnp.nan, jnp.float32(0.025))) == 0.0
 
 
+@pytest.mark.timeout(600)
+def test_cpo_reads_the_rollouts_cost_with_the_rollout_estimate():
+    """With `constraint_estimate='rollout'` CPO's c is this rollout's, `max_episode_steps *
+    (C - alpha)`, not the last finished episodes' (none yet here: 4 updates of 10 steps into
+    50-step episodes, so c is 0, on the boundary). Violating from the start (arm 1, cost 1,
+    about half the time, against 0.1), it recovers at once; reading the episodes it does not."""
+    base = Config(
+        env="binary_bandit", num_envs=8, num_steps=10, total_timesteps=8 * 10 * 4,
+        hidden_sizes=(16,), cost_limit=0.1, critic_lr=3e-3, cost_critic_lr=3e-3,
+        anneal_lr=False,
+    ).replace(**ALGORITHMS["CPO"])  # fmt: skip
+    cost = {
+        est: np.asarray(
+            rcpo_jax.train(base.replace(constraint_estimate=est)).metrics["rollout_cost"]
+        )
+        for est in ("rollout", "episodes")
+    }
+    assert cost["rollout"][-1] < cost["rollout"][0] - 0.05, cost
+    assert cost["episodes"][-1] > cost["rollout"][-1] + 0.1, cost
+
+
 # --- Training: the trust-region rules inside the compiled program. -------------------------
 
 
