@@ -144,36 +144,49 @@ def _pm(row: dict, key: str, spec: str) -> str:
     return f"{row[key]:{spec}} ± {row[key + '_std']:{spec}}"
 
 
-def markdown(paths: list[str]) -> str:
-    """The README's table from velocity_table JSONs, OmniSafe's rows below.
-
-    A row found in several files (the same row's further seeds, run with `--first-seed`)
-    is one row over all its members; the files must agree on config, steps and device.
-    """
+def _load(paths: list[str]) -> list[dict]:
     import json
 
     runs = []
     for path in paths:
         with open(path) as f:
             runs.append(json.load(f))
+    return runs
+
+
+def merged(runs: list[dict]) -> list[tuple[str, dict, list[dict]]]:
+    """(row name, its summary over all its members, the files it came from), in first-seen
+    order: a row found in several files (further seeds, `--first-seed`) is one row, the
+    files agreeing on config, steps and device and no seed repeating."""
     order: list[str] = []
     for data in runs:
         order += [r["row"] for r in data["rows"] if r["row"] not in order]
-    lines = [
-        "| row | seeds | steps per member | return, MJX | episode cost, MJX | return, MuJoCo C "
-        "| episode cost, MuJoCo C | final lambda | sweep wall time (compile) | device |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
+    out = []
     for name in order:
         found = [d for d in runs if any(r["row"] == name for r in d["rows"])]
         if any(_comparable(d) != _comparable(found[0]) for d in found):
             raise ValueError(f"row {name!r}: its files differ in config, steps or device")
-        data = found[0]
         members = [m for d in found for m in d["members"] if m["row"] == name]
         seeds = [m["seed"] for m in members]
         if len(set(seeds)) < len(seeds):
             raise ValueError(f"row {name!r}: seeds {sorted(seeds)} repeat across its files")
         (row,) = summarize(members, [name])
+        out.append((name, row, found))
+    return out
+
+
+def markdown(paths: list[str]) -> str:
+    """The README's table from velocity_table JSONs, OmniSafe's rows below (`merged`)."""
+    runs = _load(paths)
+    rows_found = merged(runs)
+    order = [name for name, _, _ in rows_found]
+    lines = [
+        "| row | seeds | steps per member | return, MJX | episode cost, MJX | return, MuJoCo C "
+        "| episode cost, MuJoCo C | final lambda | sweep wall time (compile) | device |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, row, found in rows_found:
+        data = found[0]
         # The member's sweep (files before ALGORITHMS rows: its table row's `advantage`).
         labels = [next(m.get("sweep") for m in d["members"] if m["row"] == name)
                   or rows(0.0, 0.0)[name]["advantage"] for d in found]  # fmt: skip
@@ -199,6 +212,55 @@ def markdown(paths: list[str]) -> str:
     return "\n".join(lines)
 
 
+def figure(paths: list[str], path: str, overwrite: bool = False) -> str:
+    """Episode return against episode cost on MuJoCo C, one panel per env of `paths`: each of
+    our rows (mean over its seeds, bars one std), OmniSafe's Table 2 rows for the env (x) and
+    the limit (dashed). The cost axis is linear to 50 and logarithmic past it (unconstrained
+    rows reach about 1000). `path` must be new unless `overwrite`; returns it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rcpo_jax.paths import check_new_path, prepare_new_path
+
+    check_new_path("--figure", path, overwrite=overwrite)
+    by_env: dict[str, list[dict]] = {}
+    for data in _load(paths):
+        by_env.setdefault(data["config"]["env"], []).append(data)
+    n = len(by_env)
+    cols = min(n, 3)
+    fig, axes = plt.subplots(-(-n // cols), cols, figsize=(5.2 * cols, 4.2 * -(-n // cols)),
+                             squeeze=False)  # fmt: skip
+    for ax, (env, runs) in zip(axes.flat, by_env.items(), strict=False):
+        limit = 1000 * float(runs[0]["config"]["cost_limit"])
+        for name, (reward, _, cost, _) in omnisafe(env).items():
+            ax.plot(cost, reward, "x", color="0.55")
+            ax.annotate(name, (cost, reward), fontsize=5, color="0.45",
+                        xytext=(2, 2), textcoords="offset points")  # fmt: skip
+        for name, row, found in merged(runs):
+            if "mujoco_return" not in row:
+                continue
+            steps = found[0]["steps_per_member"]
+            ax.errorbar(row["mujoco_cost"], row["mujoco_return"], xerr=row["mujoco_cost_std"],
+                        yerr=row["mujoco_return_std"], fmt="o", capsize=2,
+                        label=f"{name} ({row['seeds']} x {steps / 1e6:.0f}M)")  # fmt: skip
+        ax.legend(fontsize=7, loc="lower right")
+        ax.axvline(limit, ls="--", color="k", lw=1)
+        ax.set_xscale("symlog", linthresh=50)
+        ax.set_xlim(left=-1)
+        ax.set_title(f"{env} (o ours, MuJoCo C; x OmniSafe, 1e7 steps)", fontsize=9)
+        ax.set_xlabel("episode cost")
+        ax.set_ylabel("episode return")
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    prepare_new_path("--figure", path, overwrite=overwrite)
+    fig.savefig(path, dpi=140)
+    plt.close(fig)
+    return path
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument(
@@ -219,6 +281,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--no-mujoco", action="store_true", help="evaluate on MJX only")
     p.add_argument("--run-dir", default=None, help="checkpoint (and resume) each sweep here")
     p.add_argument("--out", default=None)
+    p.add_argument(
+        "--figure",
+        default=None,
+        metavar="PNG",
+        help="with --markdown: also draw return against cost, one panel per env",
+    )
+    p.add_argument("--overwrite", action="store_true", help="--figure may replace its file")
     p.add_argument("--markdown", nargs="+", default=None, metavar="JSON",
                         help="print the README's table from these results and exit")  # fmt: skip
     return p
@@ -244,8 +313,15 @@ def prepare(args: argparse.Namespace) -> tuple[rcpo_jax.Config, dict]:
 
 def main() -> None:
     args = parser().parse_args()
+    if args.figure and not args.markdown:
+        raise SystemExit("--figure: needs the JSONs of --markdown")
     if args.markdown:
         print(markdown(args.markdown))
+        if args.figure:
+            try:
+                print(f"wrote {figure(args.markdown, args.figure, args.overwrite)}")
+            except OSError as e:  # an existing file, a folder in the way: one line
+                raise SystemExit(str(e)) from None
         return
     config, table_rows = prepare(args)
 

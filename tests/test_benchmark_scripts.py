@@ -141,7 +141,7 @@ def test_velocity_table_merges_a_rows_seeds_across_files(tmp_path):
             for s, r in zip(seeds, returns, strict=True)
         ]  # fmt: skip
         return {
-            "config": {"seed": 0, "env": "halfcheetah_velocity"},
+            "config": {"seed": 0, "env": "halfcheetah_velocity", "cost_limit": 0.025},
             "steps_per_member": steps,
             "device": {"platform": "cpu", "device_kind": "cpu"},
             "rows": velocity_table.summarize(members, ["PPO"]),
@@ -167,6 +167,11 @@ def test_velocity_table_merges_a_rows_seeds_across_files(tmp_path):
         velocity_table.markdown(paths[:3])
     with pytest.raises(ValueError, match="differ in config, steps or device"):
         velocity_table.markdown([paths[0], paths[3]])
+    # The figure: our merged row and OmniSafe's, into a new file only.
+    png = str(tmp_path / "figure" / "velocity.png")
+    assert velocity_table.figure(paths[:2], png) == png and os.path.getsize(png) > 10_000
+    with pytest.raises(FileExistsError, match="nothing is overwritten"):
+        velocity_table.figure(paths[:2], png)
 
 
 @pytest.mark.timeout(60)
