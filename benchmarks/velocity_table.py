@@ -270,17 +270,39 @@ def parser() -> argparse.ArgumentParser:
         help="the env's NAME-velocity-fast preset (default halfcheetah)",
     )
     p.add_argument("--preset", default=None, help="a preset of a velocity env instead of --env")
-    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--seeds", type=int, default=3, help="seeds per row (%(default)s)")
     p.add_argument("--first-seed", type=int, default=0, help="adds seeds to a run")
     p.add_argument("--steps", type=int, default=1_000_000, help="env steps per member")
-    p.add_argument("--lagrange-lr", type=float, default=0.005)
-    p.add_argument("--pid-kp", type=float, default=0.05)
-    p.add_argument("--rows", nargs="+", default=None, help="a subset of the rows")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument(
+        "--lagrange-lr",
+        type=float,
+        default=0.005,
+        help="the multiplier rate of RCPO, PPO-Lag and PID-Lag (%(default)s)",
+    )
+    p.add_argument("--pid-kp", type=float, default=0.05, help="PID-Lag's K_p (%(default)s)")
+    p.add_argument(
+        "--rows",
+        nargs="+",
+        default=None,
+        metavar="ROW",
+        help=f"a subset of the rows (default the table's four): {', '.join(rows(0, 0))}",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a Config field over the preset, for every row (repeatable)",
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=10,
+        help="deterministic episodes per member and simulator (%(default)s)",
+    )
     p.add_argument("--no-mujoco", action="store_true", help="evaluate on MJX only")
     p.add_argument("--run-dir", default=None, help="checkpoint (and resume) each sweep here")
-    p.add_argument("--out", default=None)
+    p.add_argument("--out", default=None, help="folder for the JSON (benchmarks/results/)")
     p.add_argument(
         "--figure",
         default=None,
@@ -300,11 +322,12 @@ def prepare(args: argparse.Namespace) -> tuple[rcpo_jax.Config, dict]:
     args.preset = args.preset or f"{args.env or 'halfcheetah'}-velocity-fast"
     config = preset_config(args)  # with --steps
     table_rows = rows(args.lagrange_lr, args.pid_kp)
-    if args.rows:
-        unknown = sorted(set(args.rows) - set(table_rows))
+    asked = list(TABLE_ROWS) if args.rows is None else args.rows
+    if asked != ["all"]:
+        unknown = sorted(set(asked) - set(table_rows))
         if unknown:
-            raise SystemExit(f"--rows: {unknown[0]!r} is not one of {list(table_rows)}")
-        table_rows = {k: v for k, v in table_rows.items() if k in args.rows}
+            raise SystemExit(f"--rows: {unknown[0]!r} is not one of {['all', *table_rows]}")
+        table_rows = {k: v for k, v in table_rows.items() if k in asked}
     for _, first, axes in sweeps(config, table_rows, args.seeds, args.first_seed).values():
         for i in range(len(next(iter(axes.values())))):  # every member's Config validates
             first.member(axes, i)

@@ -55,41 +55,51 @@ _PID_LAGRANGE = dict(
     pid_delta_d_ema_alpha=0.95,
 )
 
-ALGORITHMS: dict[str, dict] = {
-    "PPO": dict(_PLAIN),
-    # Tessler et al.'s RCPO: one critic on the penalized reward, (r - lambda c) / (1 + lambda)
-    # so that the critic's target keeps its scale as lambda grows (docs/algorithms.md).
-    "RCPO": {**_PLAIN, **_LAGRANGE, "normalize_penalty": True},
-    "PPOLag": {**_PLAIN, **_LAGRANGE, "advantage": "cost_critic", "normalize_penalty": True},
-    "CPPOPID": {
-        **_PLAIN,
-        **_PID_LAGRANGE,
-    },
-    "FOCOPS": {
-        **_PLAIN,
-        **_LAGRANGE,
-        "policy_update": "focops",
-        "advantage": "cost_critic",
-        "lagrange_max": 2.0,  # lagrangian_upper_bound
-        "focops_lam": 1.5,
-        "focops_eta": 0.02,
-    },
-    "CUP": {
-        **_PLAIN,
-        **_LAGRANGE,
-        "policy_update": "cup",
-        "advantage": "cost_critic",
-        "lagrange_max": 2.0,  # lagrangian_upper_bound
-    },
-    "P3O": {**_PLAIN, "policy_update": "p3o", "advantage": "cost_critic", "p3o_kappa": 20.0},
-    "PPOSaute": {
-        **_PLAIN,
-        "env_transform": "saute",
-        "saute_gamma": 0.999,
-        "saute_unsafe_reward": -1.0,
-    },
-    "PPOEarlyTerminated": {**_PLAIN, "env_transform": "early_terminated"},
-}
+
+class _Algorithms(dict):
+    """A dict whose unknown name is a KeyError that lists the known ones."""
+
+    def __missing__(self, name: str) -> dict:
+        raise KeyError(f"ALGORITHMS: {name!r} is not one of {list(self)}")
+
+
+ALGORITHMS: dict[str, dict] = _Algorithms(
+    {
+        "PPO": dict(_PLAIN),
+        # Tessler et al.'s RCPO: one critic on the penalized reward, (r - lambda c) / (1 + lambda)
+        # so that the critic's target keeps its scale as lambda grows (docs/algorithms.md).
+        "RCPO": {**_PLAIN, **_LAGRANGE, "normalize_penalty": True},
+        "PPOLag": {**_PLAIN, **_LAGRANGE, "advantage": "cost_critic", "normalize_penalty": True},
+        "CPPOPID": {
+            **_PLAIN,
+            **_PID_LAGRANGE,
+        },
+        "FOCOPS": {
+            **_PLAIN,
+            **_LAGRANGE,
+            "policy_update": "focops",
+            "advantage": "cost_critic",
+            "lagrange_max": 2.0,  # lagrangian_upper_bound
+            "focops_lam": 1.5,
+            "focops_eta": 0.02,
+        },
+        "CUP": {
+            **_PLAIN,
+            **_LAGRANGE,
+            "policy_update": "cup",
+            "advantage": "cost_critic",
+            "lagrange_max": 2.0,  # lagrangian_upper_bound
+        },
+        "P3O": {**_PLAIN, "policy_update": "p3o", "advantage": "cost_critic", "p3o_kappa": 20.0},
+        "PPOSaute": {
+            **_PLAIN,
+            "env_transform": "saute",
+            "saute_gamma": 0.999,
+            "saute_unsafe_reward": -1.0,
+        },
+        "PPOEarlyTerminated": {**_PLAIN, "env_transform": "early_terminated"},
+    }
+)
 
 
 # The trust-region family (rcpo_jax.trust_region). Unlike the entries above, these set the

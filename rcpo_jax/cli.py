@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import glob
 import os
 import sys
 import warnings
@@ -453,9 +454,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="render a saved policy's episode to a GIF")
     _add_source_flags(p)
     p.add_argument("--out", required=True, help="GIF path (must not exist)")
-    p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--steps", type=int, default=300, help="episode steps at most (%(default)s)")
     p.add_argument("--every", type=int, default=2, help="keep every N-th frame")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the episode's start (%(default)s)")
     return parser
 
 
@@ -651,6 +652,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
+    args = None
     try:
         argv = _import_user_code(argv)
         parser = build_parser()
@@ -671,6 +673,26 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"error: {err}", file=sys.stderr)
         raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print(_interrupted(args), file=sys.stderr)
+        raise SystemExit(130) from None
+
+
+def _interrupted(args) -> str:
+    """One line for Ctrl-C: what the run directory keeps, and how to go on."""
+    run_dir = getattr(args, "run_dir", None)
+    if run_dir is None:
+        return "interrupted: nothing was saved (with --run-dir a run keeps checkpoints)"
+    found = sorted(glob.glob(os.path.join(run_dir, "checkpoints", "update_*")))
+    if not found:
+        return f"interrupted: {run_dir} has no checkpoint yet (the first comes after a chunk)"
+    update = int(os.path.basename(found[-1]).split("_")[1])
+    return (
+        f"interrupted: {run_dir} keeps its checkpoint at update {update}; "
+        "the same command with --resume continues from there"
+    )
 
 
 if __name__ == "__main__":

@@ -78,6 +78,7 @@ def render(
         if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
             raise ValueError(f"{name}: must be a positive integer (got {value!r})")
     env = policy.env
+    env.check_render(width, height)  # no OpenGL context: say so before the rollout
     states, totals = rollout_states(policy, env, steps, seed)
     frames = env.render_frames(jax.tree.map(lambda x: x[::every], states), width, height)
     prepare_new_path("path", path, overwrite=overwrite)

@@ -534,3 +534,9 @@ def test_invalid_algorithm_fields_are_named():
         Config(policy_update="cup", advantage="cost_critic", gamma=1.0)
     with pytest.raises(ValueError, match="focops_eta"):
         Config(focops_eta=0.0)
+
+
+def test_an_unknown_algorithm_name_lists_the_known_ones():
+    with pytest.raises(KeyError, match=r"'foo' is not one of \['PPO', 'RCPO', 'PPOLag'"):
+        ALGORITHMS["foo"]
+    assert ALGORITHMS.get("foo") is None and "CPO" in ALGORITHMS

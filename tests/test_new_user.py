@@ -225,3 +225,30 @@ def test_a_missing_extra_fails_under_ci_and_skips_elsewhere(monkeypatch):
     monkeypatch.delenv("CI")
     with pytest.raises(pytest.skip.Exception, match="not installed"):
         extra("rcpo_jax_no_such_extra")
+
+
+@pytest.mark.timeout(120)
+def test_render_without_an_opengl_context_says_so_before_the_episode(tmp_path):
+    """No display and a GL backend that needs one: MUJOCO_GL=egl is the advice, given
+    before anything is simulated."""
+    import subprocess
+    import sys
+
+    from isolation import child_env
+
+    script = (
+        "from rcpo_jax import envs, rendering\n"
+        "class Policy: env = envs.make('halfcheetah')\n"
+        "def no_work(*args, **kwargs): raise AssertionError('simulated before the GL check')\n"
+        "rendering.rollout_states = no_work\n"
+        "try:\n"
+        "    rendering.render(Policy(), 'x.gif')\n"
+        "except RuntimeError as err:\n"
+        "    print(err)\n"
+    )
+    env = {k: v for k, v in child_env().items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["MUJOCO_GL"] = "glfw"
+    out = subprocess.run([sys.executable, "-c", script], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=100)  # fmt: skip
+    assert "could not open an OpenGL context" in out.stdout, out.stdout + out.stderr[-2000:]
+    assert "set MUJOCO_GL=egl" in out.stdout and not (tmp_path / "x.gif").exists()

@@ -105,6 +105,9 @@ class Env:
         """PIL images, one per recorded `render_state` (`[T, ...]`, numpy)."""
         raise NotImplementedError(f"{type(self).__name__} cannot render")
 
+    def check_render(self, width: int, height: int) -> None:
+        """Raise now if `render_frames` could not draw (no OpenGL context): before a rollout."""
+
     def reference(self) -> tuple[str, dict[str, Any]]:
         """The same task on a reference simulator: a Gymnasium id and its `make` keywords.
 

@@ -211,6 +211,11 @@ class Locomotion(Env):
     def render_state(self, timestep) -> jax.Array:
         return timestep.env_state.qpos
 
+    def check_render(self, width: int, height: int) -> None:
+        """Open and close MuJoCo's renderer: no OpenGL context fails here, before a rollout."""
+        mujoco, _ = mujoco_modules()
+        _open_renderer(mujoco, compile_model(self.xml_file), width, height).close()
+
     def render_frames(self, states, width: int, height: int) -> list:
         """Frames from MuJoCo C's offscreen renderer (without a display: MUJOCO_GL=egl)."""
         from PIL import Image
@@ -223,13 +228,7 @@ class Locomotion(Env):
         camera.trackbodyid = self.camera_body
         camera.distance = self.camera_distance
         camera.elevation = self.camera_elevation
-        try:
-            renderer = mujoco.Renderer(model, height, width)
-        except Exception as err:  # mujoco.FatalError and GL errors from PyOpenGL alike
-            raise RuntimeError(
-                f"render: MuJoCo could not open an OpenGL context ({err}); set MUJOCO_GL=egl "
-                "(it worked on a CPU machine where osmesa failed) and try again"
-            ) from None
+        renderer = _open_renderer(mujoco, model, width, height)
         frames = []
         try:
             for q in states:
@@ -240,6 +239,17 @@ class Locomotion(Env):
         finally:
             renderer.close()
         return frames
+
+
+def _open_renderer(mujoco, model, width: int, height: int):
+    """`mujoco.Renderer`, or a RuntimeError saying to set MUJOCO_GL=egl without a display."""
+    try:
+        return mujoco.Renderer(model, height, width)
+    except Exception as err:  # mujoco.FatalError and GL errors from PyOpenGL alike
+        raise RuntimeError(
+            f"render: MuJoCo could not open an OpenGL context ({err}); set MUJOCO_GL=egl "
+            "(it worked on a CPU machine where osmesa failed) and try again"
+        ) from None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -81,6 +81,9 @@ class _Wrapper(Env):
     def render_frames(self, states: Any, width: int, height: int) -> list:
         return self.inner.render_frames(states, width, height)
 
+    def check_render(self, width: int, height: int) -> None:
+        self.inner.check_render(width, height)
+
 
 @dataclasses.dataclass(frozen=True)
 class Saute(_Wrapper):
