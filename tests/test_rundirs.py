@@ -185,18 +185,25 @@ def test_extending_a_finished_run_continues_it(tmp_path):
 
 
 @pytest.mark.timeout(300)
-def test_cli_resume_with_the_default_progress_table_after_kill_9(tmp_path):
-    run_dir = tmp_path / "cp"
-    base = [sys.executable, "-m", "rcpo_jax", "train", "--preset", "cartpole-seed",
-            "--total-timesteps", "300000", "--chunk-updates", "2",
-            "--run-dir", str(run_dir)]  # fmt: skip
-    proc = subprocess.Popen(base, env=ENV, cwd=tmp_path, stdout=subprocess.DEVNULL)
+def _started_until_a_checkpoint(cmd, run_dir, cwd, **popen):
+    """`cmd` started, returned once its run directory holds a finished checkpoint (or it
+    ended, or 200 s passed)."""
+    proc = subprocess.Popen(cmd, env=ENV, cwd=cwd, **popen)
     deadline = time.time() + 200
     checkpoints = run_dir / "checkpoints"
     while time.time() < deadline and proc.poll() is None:
         if checkpoints.exists() and [n for n in os.listdir(checkpoints) if not n.endswith(".tmp")]:
             break
         time.sleep(0.02)
+    return proc
+
+
+def test_cli_resume_with_the_default_progress_table_after_kill_9(tmp_path):
+    run_dir = tmp_path / "cp"
+    base = [sys.executable, "-m", "rcpo_jax", "train", "--preset", "cartpole-seed",
+            "--total-timesteps", "300000", "--chunk-updates", "2",
+            "--run-dir", str(run_dir)]  # fmt: skip
+    proc = _started_until_a_checkpoint(base, run_dir, tmp_path, stdout=subprocess.DEVNULL)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
@@ -213,14 +220,9 @@ def test_ctrl_c_says_in_one_line_what_the_run_directory_keeps(tmp_path):
     base = [sys.executable, "-m", "rcpo_jax", "train", "--preset", "cartpole-seed",
             "--total-timesteps", "3000000", "--chunk-updates", "2",
             "--run-dir", str(run_dir)]  # fmt: skip
-    proc = subprocess.Popen(base, env=ENV, cwd=tmp_path, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
-    deadline = time.time() + 200
+    proc = _started_until_a_checkpoint(base, run_dir, tmp_path, stdout=subprocess.DEVNULL,
+                                       stderr=subprocess.PIPE, text=True)  # fmt: skip
     checkpoints = run_dir / "checkpoints"
-    while time.time() < deadline and proc.poll() is None:
-        if checkpoints.exists() and [n for n in os.listdir(checkpoints) if not n.endswith(".tmp")]:
-            break
-        time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err[-3000:]
@@ -230,6 +232,7 @@ def test_ctrl_c_says_in_one_line_what_the_run_directory_keeps(tmp_path):
     # Without a run directory it says that nothing was kept.
     proc = subprocess.Popen(base[:-2], env=ENV, cwd=tmp_path, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.time() + 200
     while time.time() < deadline and proc.poll() is None:
         line = proc.stdout.readline()  # the progress table's first row: training has begun
         if line.strip()[:1].isdigit():
