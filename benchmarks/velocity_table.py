@@ -113,6 +113,20 @@ def sweeps(
     return out
 
 
+def curve(metrics: dict, points: int = 100) -> dict[str, list[float]]:
+    """A member's learning curve for the JSON: timesteps, the rollout's mean reward and cost
+    per step and lambda, as means over `points` equal spans of its updates."""
+    spans = np.array_split(np.arange(len(metrics["rollout_cost"])), points)
+    keys = {"timesteps": "timesteps", "reward": "rollout_reward", "cost": "rollout_cost",
+            "lambda": "lagrange_multiplier"}  # fmt: skip
+    out = {}
+    for name, key in keys.items():
+        values = np.asarray(metrics[key], np.float64).reshape(len(metrics[key]), -1)[:, 0]
+        reduce = np.max if name == "timesteps" else np.mean
+        out[name] = [float(reduce(values[span])) for span in spans if len(span)]
+    return out
+
+
 def summarize(members: list[dict], row_names) -> list[dict]:
     """Per row: mean and std over its members (seeds) of each simulator's return and cost."""
     summary = []
@@ -401,6 +415,7 @@ def main() -> None:
                     "pid_kp": member.pid_kp,
                     "train_cost_last10": float(np.mean(m["rollout_cost"][-tail:])),
                     "lambda": float(m["lagrange_multiplier"][-1]),
+                    "curve": curve(m),
                     "mjx": mjx[i],
                     "mujoco": ref[i],
                 }

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import tarfile
 
+import numpy as np
 import pytest
 from isolation import child_env
 
@@ -201,6 +202,13 @@ def test_velocity_table_rows_are_its_own_four_and_the_algorithm_family_one_sweep
     for env in rcpo_jax.envs.VELOCITY_SUITE:
         assert len(velocity_table.omnisafe(env)) == 20, env
     assert velocity_table.omnisafe("halfcheetah_velocity")["FOCOPS"] == (2965.2, 290.43, 2.37, 3.5)
+    # A member's learning curve: 100 span means (245 updates), the last span's last step.
+    updates = np.arange(1, 246)
+    metrics = {"timesteps": updates * 4096, "rollout_reward": updates / 245.0,
+               "rollout_cost": np.ones(245), "lagrange_multiplier": np.zeros((245, 1))}  # fmt: skip
+    c = velocity_table.curve(metrics)
+    assert len(c["reward"]) == 100 and c["timesteps"][-1] == 245 * 4096
+    assert c["reward"][0] == pytest.approx(np.mean(updates[:3]) / 245) and c["cost"] == [1.0] * 100
     # Issue 27's bar per env: OmniSafe's best row within the limit, as the issue lists them.
     bars = {
         e: velocity_table.best_within_limit(f"{e}_velocity")[:2] for e in velocity_table.ENV_CHOICES
