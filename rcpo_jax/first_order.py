@@ -90,6 +90,35 @@ def cup_reward_loss(dist, batch: ppo.Batch, hp, constraint, discrete: bool):
     return ppo.policy_loss(dist, reward_batch, hp.clip_eps, hp.ent_coef, discrete)
 
 
+def kl_stopped_epochs(
+    step: Callable,
+    learner: Any,
+    flat: Any,
+    key: jax.Array,
+    update_epochs: int,
+    num_minibatches: int,
+    kl: Callable,
+    target_kl: jax.Array,
+) -> tuple[Any, jax.Array]:
+    """Up to `update_epochs` passes of `step` over `flat` (`ppo.epochs`, one at a time), none
+    after the first whose end has `kl(learner) > target_kl`: OmniSafe's `kl_early_stop`
+    (CUP's second step; on by default there, target_kl 0.01). Without it CUP's projection,
+    whose `ratio * A_c` term is unbounded below, ran away on `halfcheetah_velocity` (approx
+    KL 2.3 at update 135, 2e10 at 244). Epoch `i` draws its minibatches from `fold_in(key, i)`,
+    so a run stopped after `k` epochs is the run of `k` epochs. Returns the learner and the
+    KL after each epoch (`[update_epochs]`, the last kept one repeated once stopped)."""
+
+    def epoch(carry, i):
+        learner, stopped = carry
+        stepped, _ = ppo.epochs(step, learner, flat, jax.random.fold_in(key, i), 1, num_minibatches)
+        learner = jax.tree.map(lambda new, old: jnp.where(stopped, old, new), stepped, learner)
+        divergence = kl(learner)
+        return (learner, stopped | (divergence > target_kl)), divergence
+
+    (learner, _), kls = jax.lax.scan(epoch, (learner, jnp.bool_(False)), jnp.arange(update_epochs))
+    return learner, kls
+
+
 _ACTOR_LOSSES = {"focops": focops_loss, "cup": cup_reward_loss, "p3o": p3o_loss}
 
 
@@ -139,8 +168,15 @@ def make_update(
         if kind == "cup":
             flat = ppo.flatten(with_old_dist(batch, learner.actor_params))
             step = lambda ls, mb: projection_step(ls, mb, hp, constraint)  # noqa: E731
+
+            def kl(ls):  # KL(first step || now) over the batch, OmniSafe's stopping measure
+                dist = actor_apply(ls.actor_params, flat.obs)
+                return networks.kl_divergence(flat.old_dist, dist, discrete).mean()
+
             second_key = jax.random.fold_in(key, 1)
-            learner, _ = ppo.epochs(step, learner, flat, second_key, update_epochs, num_minibatches)
+            learner, _ = kl_stopped_epochs(
+                step, learner, flat, second_key, update_epochs, num_minibatches, kl, hp.target_kl
+            )
         return learner, info
 
     return update

@@ -55,7 +55,7 @@ def _setup(discrete: bool):
 def _hp(**changes):
     values = dict(
         clip_eps=0.2, ent_coef=0.01, focops_lam=1.5, focops_eta=0.02, p3o_kappa=20.0,
-        gamma=0.99, gae_lambda=0.95,
+        gamma=0.99, gae_lambda=0.95, target_kl=0.01,
     )  # fmt: skip
     return types.SimpleNamespace(**{**values, **changes})
 
@@ -540,3 +540,21 @@ def test_an_unknown_algorithm_name_lists_the_known_ones():
     with pytest.raises(KeyError, match=r"'foo' is not one of \['PPO', 'RCPO', 'PPOLag'"):
         ALGORITHMS["foo"]
     assert ALGORITHMS.get("foo") is None and "CPO" in ALGORITHMS
+
+
+def test_cups_second_step_stops_after_the_epoch_that_passes_target_kl():
+    """OmniSafe's kl_early_stop: epochs after the first whose end is beyond target_kl are
+    skipped, the learner (and its optimizer state) kept as it was."""
+
+    def step(total, minibatch):  # each epoch adds the batch's sum: 4
+        return total + minibatch.sum(), None
+
+    def run(target_kl, epochs=3):
+        return first_order.kl_stopped_epochs(
+            step, jnp.float32(0.0), jnp.ones(4), jax.random.PRNGKey(0), epochs, 2,
+            lambda total: total, jnp.float32(target_kl),
+        )  # fmt: skip
+
+    total, kls = run(5.0)
+    assert float(total) == 8.0 and kls.tolist() == [4.0, 8.0, 8.0]
+    assert float(run(math.inf)[0]) == 12.0 and float(run(0.0)[0]) == 4.0
