@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import glob
 import os
 import sys
 import warnings
@@ -685,10 +684,12 @@ def _interrupted(args) -> str:
     run_dir = getattr(args, "run_dir", None)
     if run_dir is None:
         return "interrupted: nothing was saved (with --run-dir a run keeps checkpoints)"
-    found = sorted(glob.glob(os.path.join(run_dir, "checkpoints", "update_*")))
+    from rcpo_jax.rundir import checkpoint_updates
+
+    found = checkpoint_updates(run_dir)
     if not found:
         return f"interrupted: {run_dir} has no checkpoint yet (the first comes after a chunk)"
-    update = int(os.path.basename(found[-1]).split("_")[1])
+    update = found[-1]
     return (
         f"interrupted: {run_dir} keeps its checkpoint at update {update}; "
         "the same command with --resume continues from there"

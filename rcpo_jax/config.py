@@ -88,7 +88,8 @@ class Interval:
             if not _is_int(value):
                 return str(self)
         elif not (_is_real(value) or (self.inf and isinstance(value, float) and value == math.inf)):
-            return str(self) if str(self).startswith("finite") else f"a finite number, {self}"
+            text = str(self)
+            return text if text.startswith("finite") else f"a finite number, {text}"
         low_ok = value > self.low or (value == self.low and not self.open_low)
         high_ok = value < self.high or (value == self.high and not self.open_high)
         return None if low_ok and high_ok else str(self)

@@ -119,6 +119,20 @@ def read_saved(path: str) -> dict[str, Any]:
     return saved
 
 
+def checkpoint_updates(path: str) -> list[int]:
+    """Update counts of the complete checkpoints in run directory `path`, oldest first (a
+    `.tmp` one being written is not complete); read only."""
+    folder = os.path.join(path, "checkpoints")
+    if not os.path.isdir(folder):
+        return []
+    found = []
+    for name in os.listdir(folder):
+        stem, _, number = name.partition("_")
+        if stem == "update" and number.isdigit():
+            found.append(int(number))
+    return sorted(found)
+
+
 class RunDir:
     """Owns one run directory; see the module docstring for the layout."""
 
@@ -183,14 +197,7 @@ class RunDir:
 
     def checkpoints(self) -> list[int]:
         """Update counts of the complete checkpoints, oldest first."""
-        if not os.path.isdir(self.checkpoint_dir):
-            return []
-        found = []
-        for name in os.listdir(self.checkpoint_dir):
-            stem, _, number = name.partition("_")
-            if stem == "update" and number.isdigit():
-                found.append(int(number))
-        return sorted(found)
+        return checkpoint_updates(self.path)
 
     def _state_path(self, update: int) -> str:
         return os.path.join(self.checkpoint_dir, f"update_{update:08d}")
