@@ -107,6 +107,14 @@ SECTIONS = {
         "learning --preset halfcheetah-fast --seeds 3 --steps 5000000 --no-save-policies",
         None, 180, 1.0,
     ),
+    # Issue 25: each algorithm's training throughput relative to PPO's on the velocity
+    # table's HalfCheetah as trained (3 members, 9 programs: ~20 s compile each on an H100).
+    "algorithm_throughput": (
+        "algorithm_throughput --preset halfcheetah-velocity-fast --env halfcheetah_velocity"
+        " --members 3 --updates 5 --repeats 3 --rounds 1"
+        " --algos PPOLag FOCOPS CUP P3O PPOSaute TRPOLag CPO PCPO",
+        None, 240, 0.6,
+    ),
     # Issue 27: the algorithm family's HalfCheetah rows, one row (3 seeds, one sweep) per
     # call, the CPU rows at 1M steps taking 13-16 min per member; a trust-region row costs
     # more per update (docs/algorithms-trust-region.md).

@@ -327,3 +327,33 @@ def test_peer_extras_do_the_bare_peers_arithmetic_where_they_should():
     assert np.all(last_length >= 8) and np.all(last_return == last_length)  # reward 1 a step
     with pytest.raises(ValueError, match="allowed: \\['final_obs'"):
         peer_ppo.make_train(extras=("nope",))
+
+
+@pytest.mark.timeout(300)
+def test_every_benchmark_module_imports_and_builds_its_parser():
+    """An entry point whose import fails (a renamed helper in common.py) is caught here,
+    not by the next user; every `parser()` builds its help text."""
+    import importlib
+    import pkgutil
+
+    import benchmarks
+
+    modules = [m.name for m in pkgutil.iter_modules(benchmarks.__path__)]
+    assert "algorithm_throughput" in modules and "velocity_table" in modules
+    for name in modules:
+        module = importlib.import_module(f"benchmarks.{name}")
+        if hasattr(module, "parser"):
+            assert module.parser().format_help(), name
+
+
+def test_algorithm_throughput_rows_by_hand():
+    from benchmarks.algorithm_throughput import rows_of
+
+    rounds = {
+        "PPO": [{"median_chunk_s": 2.0, "compile_s": 5.0}, {"median_chunk_s": 1.0, "compile_s": 0}],
+        "CPO": [{"median_chunk_s": 4.0, "compile_s": 7.0}, {"median_chunk_s": 8.0, "compile_s": 0}],
+    }  # fmt: skip
+    rows = rows_of(rounds, {"PPO": 1000, "CPO": 1000})
+    assert [(r["algorithm"], r["steps_per_s"], r["relative_to_ppo"], r["compile_s"])
+            for r in rows] == [("PPO", 1000.0, 1.0, 5.0), ("CPO", 250.0, 0.25, 7.0)]  # fmt: skip
+    assert rows[1]["rounds_chunk_s"] == [4.0, 8.0]
