@@ -33,6 +33,7 @@ import numpy as np
 import rcpo_jax
 from benchmarks.common import mean_std, preset_config, table, write
 from rcpo_jax.config import group_by_program
+from rcpo_jax.reference import reference_spec
 
 # OmniSafe's benchmarks/on-policy/README.md (May 2023), Table 2: 1e7 steps, cost limit 25 per
 # 1000-step episode, 5 seeds, their CPU runs; transcribed in anchors/ (its README says how).
@@ -345,6 +346,11 @@ def prepare(args: argparse.Namespace) -> tuple[rcpo_jax.Config, dict]:
     for _, first, axes in sweeps(config, table_rows, args.seeds, args.first_seed).values():
         for i in range(len(next(iter(axes.values())))):  # every member's Config validates
             first.member(axes, i)
+        if not args.no_mujoco:  # evaluable on MuJoCo C, said before hours of training
+            try:
+                reference_spec(first)
+            except ValueError as e:
+                raise SystemExit(f"{e}: pass --no-mujoco") from None
     return config, table_rows
 
 

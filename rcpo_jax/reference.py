@@ -97,6 +97,8 @@ def _step_fns(config: Config, members: int | None, deterministic: bool):
         jax.jit(act),
         jax.jit(jax.vmap(env.reference_action)),
         jax.jit(jax.vmap(env.reference_cost)),
+        jax.jit(jax.vmap(env.reference_reset)),
+        jax.jit(jax.vmap(env.reference_transition)),
     )
 
 
@@ -114,18 +116,23 @@ def run_episodes(
     `i` of every member starts from Gymnasium's reset with seed `seed + i`.
     """
     config = acting.acting_only(config)
-    act, sent_fn, cost_fn = _step_fns(config, members, bool(deterministic))
+    act, sent_fn, cost_fn, reset_fn, transition_fn = _step_fns(config, members, bool(deterministic))
     rows = 1 if members is None else members
     sims = [make_reference(config) for _ in range(rows * num_episodes)]
     try:
-        obs = np.stack(
+        seen = np.stack(
             [s.reset(seed=seed + i % num_episodes)[0] for i, s in enumerate(sims)]
         ).astype(np.float32)
+        # An env transform's budget (Saute's z, early termination's cost sum) runs beside
+        # the simulator, as the JAX env runs it: the policy observes what it trained on.
+        budget, obs = (np.array(x) for x in reset_fn(jnp.asarray(seen)))
         n = len(sims)
         ret = np.zeros(n)
         cost = np.zeros((n, *acting.make_env(config).cost_shape))
         length = np.zeros(n, np.int64)
         alive = np.ones(n, bool)
+        reward = np.zeros(n, np.float32)
+        ended = np.zeros(n, bool)
         infos: list[dict] = [{}] * n
         key = jax.random.PRNGKey(seed)
         while alive.any():
@@ -136,14 +143,22 @@ def run_episodes(
             sent = np.asarray(sent_fn(jnp.asarray(action)), np.float64)
             stepped = alive.copy()
             for i in np.flatnonzero(stepped):
-                o, r, terminated, truncated, infos[i] = sims[i].step(sent[i])
-                obs[i] = o
-                ret[i] += r
-                length[i] += 1
-                alive[i] = not (terminated or truncated)
+                o, reward[i], terminated, truncated, infos[i] = sims[i].step(sent[i])
+                seen[i] = o
+                ended[i] = terminated or truncated
             info = {k: np.asarray([d[k] for d in infos]) for k in infos[0]}
             step_cost = np.asarray(cost_fn(jnp.asarray(action), info))
+            new_budget, new_obs, counted, transform_ends = (
+                np.asarray(x)
+                for x in transition_fn(
+                    jnp.asarray(budget), jnp.asarray(seen), jnp.asarray(reward), step_cost
+                )
+            )
+            budget[stepped], obs[stepped] = new_budget[stepped], new_obs[stepped]
+            ret[stepped] += counted[stepped]
             cost[stepped] += step_cost[stepped]
+            length[stepped] += 1
+            alive[stepped] = ~(ended[stepped] | transform_ends[stepped])
     finally:
         for s in sims:
             s.close()

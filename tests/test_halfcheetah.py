@@ -133,9 +133,14 @@ TINY = rcpo_jax.Config.preset(
 )
 
 
+@pytest.fixture(scope="module")
+def tiny():
+    return rcpo_jax.train(TINY)
+
+
 @pytest.mark.timeout(300)
-def test_short_training_is_finite_and_episode_stats_span_rollouts():
-    result = rcpo_jax.train(TINY)
+def test_short_training_is_finite_and_episode_stats_span_rollouts(tiny):
+    result = tiny
     m = result.metrics
     no_cost_critic = ("cost_value_loss", "cost_explained_variance")  # NaN: RCPO's one critic
     for name, values in m.items():
@@ -188,3 +193,55 @@ def test_first_updates_of_ppo_raise_the_reward_above_the_random_policys():
     # Measured, first three updates -> last three: seed 0 -0.12 -> +0.12, seed 1 -0.26 ->
     # +0.67, seed 2 -0.27 -> -0.07; a frozen policy's rollout mean wanders by about 0.05.
     assert last > first + 0.15, (first, last, reward)
+
+
+def _by_hand(policy, transform: str, limit: float, seeds=(0, 1)):
+    """Gymnasium's HalfCheetah stepped with the policy, the transform's budget kept here by
+    its formula (the module docstring of rcpo_jax.envs.transforms): (return, cost, length)."""
+    env_id, kwargs = envs.make("halfcheetah_short").reference()
+    sim, budget = gymnasium.make(env_id, **kwargs), limit * 20  # gamma 1: B = limit * L
+    rows = []
+    for seed in seeds:
+        obs, _ = sim.reset(seed=seed)
+        z, spent, ret, length = 1.0, 0.0, 0.0, 0
+        while True:
+            seen = np.append(obs, z) if transform == "saute" else obs
+            action = np.clip(np.asarray(policy(seen.astype(np.float32)), np.float64), -1, 1)
+            obs, reward, _, truncated, _ = sim.step(action)
+            cost = float(np.mean(np.abs(action)))
+            z, spent, length = z - cost / budget, spent + cost, length + 1
+            exhausted = transform == "early_terminated" and spent > budget
+            ret += 0.0 if exhausted else reward
+            if exhausted or truncated:
+                break
+        rows.append((ret, spent, length))
+    sim.close()
+    return np.array(rows)
+
+
+@pytest.mark.timeout(600)
+def test_env_transforms_evaluate_on_mujoco_c_with_their_budget(tiny):
+    """MuJoCo C evaluation keeps Saute's z and early termination's cost sum beside the
+    simulator as the JAX env does: each episode's return, cost and length against a
+    Gymnasium loop written here from the transforms' formulas."""
+    from rcpo_jax.policy_io import Policy
+    from rcpo_jax.reference import run_episodes
+
+    base = TINY.replace(lagrange_lr=0.0, cost_limit=None)
+    cost = rcpo_jax.evaluate(tiny.params, base, 2, simulator="mujoco")["cost_per_step_mean"]
+    assert cost > 1e-4  # a torque cost every step
+    # A budget of half the policy's cost per step: spent about halfway through an episode.
+    early = base.replace(env_transform="early_terminated", cost_limit=cost / 2)
+    saute = base.replace(env_transform="saute", cost_limit=cost / 2, saute_gamma=1.0,
+                         total_timesteps=4 * 8)  # fmt: skip
+    trained = rcpo_jax.train(saute)  # its policy reads [obs, z]: 18 inputs
+    for config, params in ((early, tiny.params), (saute, trained.params)):
+        expected = _by_hand(Policy(config, params), config.env_transform, cost / 2)
+        ret, spent, length = run_episodes(config, params, 2)
+        np.testing.assert_array_equal(length, expected[:, 2])
+        np.testing.assert_allclose(spent, expected[:, 1], rtol=1e-5)
+        np.testing.assert_allclose(ret, expected[:, 0], rtol=1e-4, atol=1e-4)
+        if config is early:
+            assert (length < 20).all() and (spent > cost / 2 * 20).all(), (length, spent)
+        else:
+            assert (length == 20).all()

@@ -124,6 +124,20 @@ class Env:
         """This env's cost of one reference step, from the action sent and Gymnasium's `info`."""
         raise NotImplementedError(f"{type(self).__name__} has no reference simulator")
 
+    def reference_reset(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """(The env's own running state, the policy's observation) at the start of a reference
+        episode whose simulator observed `obs`: none and `obs` itself, unless a transform
+        (`rcpo_jax.envs.transforms`) adds a budget to them."""
+        return jnp.zeros(self.cost_shape, jnp.float32), obs
+
+    def reference_transition(
+        self, budget: jax.Array, obs: jax.Array, reward: jax.Array, cost: jax.Array
+    ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+        """After a reference step that observed `obs`, `reward`, `cost`: (running state, the
+        policy's observation, the reward counted, whether the env ends the episode), as
+        `transition` does on the JAX side; unchanged unless a transform adds a budget."""
+        return budget, obs, reward, jnp.bool_(False)
+
     def transition(self, env_state: Any, action: jax.Array) -> tuple[Any, jax.Array, ...]:
         """One step: (env_state, obs, reward, cost, terminated)."""
         raise NotImplementedError

@@ -38,7 +38,9 @@ class BudgetState:
 
 @dataclasses.dataclass(frozen=True)
 class _Wrapper(Env):
-    """An env around `inner`, with its sizes, episode limit, rendering and cost shape."""
+    """An env around `inner`, with its sizes, episode limit, rendering, cost shape and
+    reference simulator; a subclass says how a step spends the budget (`start`, `spend`)
+    and what the policy observes of it (`observe`), once for both simulators."""
 
     inner: Env = None
     cost_limit: Any = 0.0  # per step; scalar or `[num_costs]`
@@ -60,11 +62,62 @@ class _Wrapper(Env):
         return self.inner.num_costs
 
     @property
+    def simulator(self) -> str:
+        return self.inner.simulator
+
+    @property
     def frame_seconds(self) -> float:
         return self.inner.frame_seconds
 
     def _limit(self) -> jax.Array:
         return jnp.broadcast_to(jnp.asarray(self.cost_limit, jnp.float32), self.cost_shape)
+
+    def start(self) -> jax.Array:
+        """The budget's quantity at an episode's start."""
+        raise NotImplementedError
+
+    def observe(self, obs: jax.Array, budget: jax.Array) -> jax.Array:
+        """The policy's observation of the inner env's `obs` under `budget`."""
+        return obs
+
+    def spend(self, budget: jax.Array, cost: jax.Array, reward: jax.Array):
+        """(budget after a step of `cost`, the reward the step counts, whether it ends)."""
+        raise NotImplementedError
+
+    def init(self, key: jax.Array):
+        state, obs = self.inner.init(key)
+        budget = self.start()
+        return BudgetState(state, budget), self.observe(obs, budget)
+
+    def transition(self, env_state: BudgetState, action: jax.Array):
+        state, obs, reward, cost, terminated = self.inner.transition(env_state.inner, action)
+        cost = jnp.asarray(cost, jnp.float32).reshape(self.cost_shape)
+        budget, reward, ends = self.spend(env_state.budget, cost, reward)
+        return (
+            BudgetState(state, budget),
+            self.observe(obs, budget),
+            reward,
+            cost,
+            terminated | ends,
+        )
+
+    def reference(self) -> tuple[str, dict[str, Any]]:
+        return self.inner.reference()
+
+    def reference_action(self, action: jax.Array) -> jax.Array:
+        return self.inner.reference_action(action)
+
+    def reference_cost(self, action: jax.Array, info: dict[str, Any]) -> jax.Array:
+        return self.inner.reference_cost(action, info)
+
+    def reference_reset(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        budget = self.start()
+        return budget, self.observe(obs, budget)
+
+    def reference_transition(self, budget, obs, reward, cost):
+        cost = jnp.asarray(cost, jnp.float32).reshape(self.cost_shape)
+        budget, reward, ends = self.spend(budget, cost, reward)
+        return budget, self.observe(obs, budget), reward, ends
 
     def inner_timestep(self, timestep: Timestep) -> Timestep:
         """The inner env's view of a Timestep (its own state and observations)."""
@@ -104,19 +157,15 @@ class Saute(_Wrapper):
         discounted = jnp.where(g < 1.0, (1.0 - safe_g**steps) / (1.0 - safe_g), float(steps))
         return self._limit() * discounted
 
-    def _augment(self, obs: jax.Array, z: jax.Array) -> jax.Array:
-        return jnp.concatenate([obs, jnp.reshape(z, (-1,))], axis=-1)
+    def start(self) -> jax.Array:
+        return jnp.ones(self.cost_shape, jnp.float32)  # z: the whole budget left
 
-    def init(self, key: jax.Array):
-        state, obs = self.inner.init(key)
-        z = jnp.ones(self.cost_shape, jnp.float32)
-        return BudgetState(state, z), self._augment(obs, z)
+    def observe(self, obs: jax.Array, budget: jax.Array) -> jax.Array:
+        return jnp.concatenate([obs, jnp.reshape(budget, (-1,))], axis=-1)
 
-    def transition(self, env_state: BudgetState, action: jax.Array):
-        state, obs, reward, cost, terminated = self.inner.transition(env_state.inner, action)
-        cost = jnp.asarray(cost, jnp.float32).reshape(self.cost_shape)
-        z = (env_state.budget - cost / self.episode_budget()) / self.saute_gamma
-        return BudgetState(state, z), self._augment(obs, z), reward, cost, terminated
+    def spend(self, budget, cost, reward):
+        """z <- (z - c / B) / saute_gamma; the task's reward (reshaped in `step` only)."""
+        return (budget - cost / self.episode_budget()) / self.saute_gamma, reward, jnp.bool_(False)
 
     def step(self, timestep: Timestep, action: jax.Array) -> Timestep:
         """`Env.step` (episode totals of the task's reward), then the reshaped reward."""
@@ -131,20 +180,17 @@ class Saute(_Wrapper):
 class EarlyTerminated(_Wrapper):
     """The episode ends once its cost sum exceeds `cost_limit * max_episode_steps`."""
 
-    def init(self, key: jax.Array):
-        state, obs = self.inner.init(key)
-        return BudgetState(state, jnp.zeros(self.cost_shape, jnp.float32)), obs
+    def start(self) -> jax.Array:
+        return jnp.zeros(self.cost_shape, jnp.float32)  # the cost spent so far
 
     def inner_timestep(self, timestep: Timestep) -> Timestep:
         return timestep.replace(env_state=timestep.env_state.inner)
 
-    def transition(self, env_state: BudgetState, action: jax.Array):
-        state, obs, reward, cost, terminated = self.inner.transition(env_state.inner, action)
-        cost = jnp.asarray(cost, jnp.float32).reshape(self.cost_shape)
-        spent = env_state.budget + cost
+    def spend(self, budget, cost, reward):
+        """The cost sum; past the episode budget the step's reward is 0 and the episode ends."""
+        spent = budget + cost
         exhausted = jnp.any(spent > self._limit() * self.max_episode_steps)
-        reward = jnp.where(exhausted, 0.0, reward)
-        return BudgetState(state, spent), obs, reward, cost, terminated | exhausted
+        return spent, jnp.where(exhausted, 0.0, reward), exhausted
 
 
 def wrap(env: Env, transform: str, cost_limit: Any, saute_gamma: Any, unsafe_reward: Any) -> Env:
