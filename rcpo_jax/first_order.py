@@ -2,9 +2,9 @@
 
 Each is PPO's epoch/minibatch machinery (`ppo.make_update`, critics fitted on the same
 minibatches) with its own actor loss, reading the cost critic's two advantages apart. As in
-OmniSafe, the cost advantage is standardised over the whole rollout first (`standardize`),
-and so is FOCOPS's reward advantage; `lambda` is the multiplier of `Constraint.multiplier`,
-`C - alpha` its `excess`.
+OmniSafe's buffer, the cost advantage is centred over the whole rollout first (`center`, not
+scaled), and FOCOPS's reward advantage standardised (`standardize`); `lambda` is the
+multiplier of `Constraint.multiplier`, `C - alpha` its `excess`.
 
 - FOCOPS (Zhang, Vuong and Ross, NeurIPS 2020): per sample
   `(KL(pi || pi_old) - ratio * A / nu) * [KL <= eta]` with
@@ -35,10 +35,15 @@ from rcpo_jax import lagrange, networks, ppo
 RULES = ("focops", "cup", "p3o")
 
 
+def center(x: jax.Array) -> jax.Array:
+    """`x - mean` over the rollout's `[T, B]` axes (per constraint): OmniSafe's buffer does
+    this, and no more, to the cost advantage (`standardized_cost_adv`)."""
+    return x - x.mean(axis=(0, 1))
+
+
 def standardize(x: jax.Array) -> jax.Array:
     """`(x - mean) / (std + 1e-8)` over the rollout's `[T, B]` axes (per constraint)."""
-    axes = (0, 1)
-    return (x - x.mean(axis=axes)) / (x.std(axis=axes) + 1e-8)
+    return center(x) / (x.std(axis=(0, 1)) + 1e-8)
 
 
 def _ratio(dist: Any, batch: ppo.Batch, discrete: bool) -> tuple[jax.Array, jax.Array]:
@@ -159,7 +164,9 @@ def make_update(
         return learner.replace(actor_params=params, actor_opt_state=opt_state), None
 
     def update(learner: ppo.LearnerState, batch: ppo.Batch, key: jax.Array, hp, constraint):
-        batch = batch.replace(cost_advantage=standardize(batch.cost_advantage))
+        # Centred, not scaled: a rollout without cost leaves A_c the cost critic's noise,
+        # which scaling to unit variance made a full-size push (CUP ran away, NOTES 34).
+        batch = batch.replace(cost_advantage=center(batch.cost_advantage))
         if kind == "focops":
             # PPO's loss (CUP's first step, P3O) normalises A_r per minibatch already.
             batch = batch.replace(reward_advantage=standardize(batch.reward_advantage))

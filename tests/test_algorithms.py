@@ -237,8 +237,10 @@ def test_update_step_equals_the_transcription(kind):
         x = np.asarray(x)
         return jnp.asarray((x - x.mean()) / (x.std() + 1e-8))
 
+    # OmniSafe's VectorOnPolicyBuffer.get(): adv_r standardised, adv_c only centred.
+    cost = np.asarray(batch.cost_advantage)
     ref = batch.replace(
-        reward_advantage=std(batch.reward_advantage), cost_advantage=std(batch.cost_advantage)
+        reward_advantage=std(batch.reward_advantage), cost_advantage=jnp.asarray(cost - cost.mean())
     )
 
     def value_loss(p):
@@ -303,11 +305,14 @@ def test_kl_divergence_is_zero_at_equal_policies_and_positive_apart():
         assert bool(jnp.all(apart > 0))
 
 
-def test_standardize_is_per_constraint_over_the_rollout():
+def test_standardize_and_center_are_per_constraint_over_the_rollout():
     x = jax.random.normal(jax.random.PRNGKey(1), (5, 4, 2)) * jnp.array([1.0, 10.0]) + 3.0
     s = np.asarray(first_order.standardize(x))
     np.testing.assert_allclose(s.mean(axis=(0, 1)), 0.0, atol=1e-5)
     np.testing.assert_allclose(s.std(axis=(0, 1)), 1.0, atol=1e-4)
+    c = np.asarray(first_order.center(x))
+    np.testing.assert_allclose(c.mean(axis=(0, 1)), 0.0, atol=1e-5)
+    np.testing.assert_allclose(c.std(axis=(0, 1)), np.asarray(x).std(axis=(0, 1)), rtol=1e-5)
 
 
 # ---- The whole programs: limits, one compile per sweep ----
