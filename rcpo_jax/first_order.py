@@ -10,7 +10,8 @@ multiplier of `Constraint.multiplier`, `C - alpha` its `excess`.
   `(KL(pi || pi_old) - ratio * A / nu) * [KL <= eta]` with
   `A = (A_r - lambda.A_c) / (1 + lambda)`, `nu` = `focops_lam`, `eta` = `focops_eta`,
   minus the entropy bonus; no ratio clipping.
-- CUP (Yang et al. 2022): PPO's clipped epochs on `A_r`, then as many epochs of the
+- CUP (Yang et al. 2022): PPO's clipped epochs on `A_r` (OmniSafe's KL early stop on),
+  then as many epochs (the same stop) of the
   projection `E[lambda (1 - gamma gae_lambda) / (1 - gamma) ratio A_c + KL(pi || pi_1)]`
   on the actor alone, `pi_1` the policy after the first step, `ratio` against the acting
   policy.
@@ -95,35 +96,6 @@ def cup_reward_loss(dist, batch: ppo.Batch, hp, constraint, discrete: bool):
     return ppo.policy_loss(dist, reward_batch, hp.clip_eps, hp.ent_coef, discrete)
 
 
-def kl_stopped_epochs(
-    step: Callable,
-    learner: Any,
-    flat: Any,
-    key: jax.Array,
-    update_epochs: int,
-    num_minibatches: int,
-    kl: Callable,
-    target_kl: jax.Array,
-) -> tuple[Any, jax.Array]:
-    """Up to `update_epochs` passes of `step` over `flat` (`ppo.epochs`, one at a time), none
-    after the first whose end has `kl(learner) > target_kl`: OmniSafe's `kl_early_stop`
-    (CUP's second step; on by default there, target_kl 0.01). Without it CUP's projection,
-    whose `ratio * A_c` term is unbounded below, ran away on `halfcheetah_velocity` (approx
-    KL 2.3 at update 135, 2e10 at 244). Epoch `i` draws its minibatches from `fold_in(key, i)`,
-    so a run stopped after `k` epochs is the run of `k` epochs. Returns the learner and the
-    KL after each epoch (`[update_epochs]`, the last kept one repeated once stopped)."""
-
-    def epoch(carry, i):
-        learner, stopped = carry
-        stepped, _ = ppo.epochs(step, learner, flat, jax.random.fold_in(key, i), 1, num_minibatches)
-        learner = jax.tree.map(lambda new, old: jnp.where(stopped, old, new), stepped, learner)
-        divergence = kl(learner)
-        return (learner, stopped | (divergence > target_kl)), divergence
-
-    (learner, _), kls = jax.lax.scan(epoch, (learner, jnp.bool_(False)), jnp.arange(update_epochs))
-    return learner, kls
-
-
 _ACTOR_LOSSES = {"focops": focops_loss, "cup": cup_reward_loss, "p3o": p3o_loss}
 
 
@@ -145,6 +117,7 @@ def make_update(
         update_epochs=update_epochs,
         num_minibatches=num_minibatches,
         actor_loss=lambda dist, mb, hp, constraint: loss(dist, mb, hp, constraint, discrete),
+        kl_stop=kind == "cup",  # CUP.yaml: kl_early_stop on PPO's step too (target_kl 0.01)
         **common,
     )
 
@@ -181,7 +154,7 @@ def make_update(
                 return networks.kl_divergence(flat.old_dist, dist, discrete).mean()
 
             second_key = jax.random.fold_in(key, 1)
-            learner, _ = kl_stopped_epochs(
+            learner, *_ = ppo.kl_stopped_epochs(
                 step, learner, flat, second_key, update_epochs, num_minibatches, kl, hp.target_kl
             )
         return learner, info

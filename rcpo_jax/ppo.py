@@ -172,6 +172,7 @@ def make_update(
     cost_critic_apply: Callable | None = None,
     cost_critic_tx: optax.GradientTransformation | None = None,
     actor_loss: Callable | None = None,
+    kl_stop: bool = False,
 ) -> Callable:
     """Build `update(learner, batch, key, hp, constraint) -> (learner, LossInfo)`.
 
@@ -186,6 +187,10 @@ def make_update(
     clip_fraction))` is the policy's loss (default: PPO's clipped surrogate of
     `batch.advantage`, normalised per minibatch); `hp` is the run's HyperParams and
     `constraint` what the update knows of the constraint (see `rcpo_jax.updates`).
+
+    With `kl_stop` no epoch runs after the first whose end has the mean KL(acting policy ||
+    now) over the batch above `hp.target_kl` (OmniSafe's `kl_early_stop`, critics stopping
+    with the actor as there; `kl_stopped_epochs`); the losses average the epochs that ran.
     """
     if actor_loss is None:
 
@@ -222,8 +227,22 @@ def make_update(
 
     def update(learner: LearnerState, batch: Batch, key: jax.Array, hp, constraint) -> tuple:
         step = lambda ls, mb: minibatch_step(ls, mb, hp, constraint)  # noqa: E731
-        learner, info = epochs(step, learner, flatten(batch), key, update_epochs, num_minibatches)
-        return learner, _mean_over_epochs(info)
+        flat = flatten(batch)
+        if not kl_stop:
+            learner, info = epochs(step, learner, flat, key, update_epochs, num_minibatches)
+            return learner, _mean_over_epochs(info)
+        acting = networks.per_sample(
+            jax.lax.stop_gradient(actor_apply(learner.actor_params, flat.obs)), discrete
+        )
+
+        def kl(ls):
+            now = actor_apply(ls.actor_params, flat.obs)
+            return networks.kl_divergence(acting, now, discrete).mean()
+
+        learner, info, _, ran = kl_stopped_epochs(
+            step, learner, flat, key, update_epochs, num_minibatches, kl, hp.target_kl
+        )
+        return learner, _mean_over_epochs(info, ran)
 
     return update
 
@@ -268,9 +287,49 @@ def _cost_critic_step(learner: LearnerState, minibatch: Batch, apply, tx, vf_coe
     return learner.replace(cost_critic_params=params, cost_critic_opt_state=opt_state), losses
 
 
-def _mean_over_epochs(info: Any) -> Any:
-    """Averages over epochs and minibatches; per-constraint entries keep their axis."""
-    return jax.tree.map(lambda x: x.mean(axis=(0, 1)), info)
+def _mean_over_epochs(info: Any, ran: jax.Array | None = None) -> Any:
+    """Averages over epochs and minibatches (`ran` `[epochs]`: those epochs only);
+    per-constraint entries keep their axis."""
+    if ran is None:
+        return jax.tree.map(lambda x: x.mean(axis=(0, 1)), info)
+    weight = ran.astype(jnp.float32) / jnp.maximum(ran.sum(), 1)
+
+    def mean(x):
+        per_epoch = x.mean(axis=1)
+        return jnp.tensordot(weight, per_epoch, axes=(0, 0))
+
+    return jax.tree.map(mean, info)
+
+
+def kl_stopped_epochs(
+    step: Callable,
+    carry: Any,
+    flat: Any,
+    key: jax.Array,
+    update_epochs: int,
+    num_minibatches: int,
+    kl: Callable,
+    target_kl: jax.Array,
+) -> tuple[Any, Any, jax.Array, jax.Array]:
+    """Up to `update_epochs` passes of `step` over `flat` (`epochs`, one at a time), none
+    after the first whose end has `kl(carry) > target_kl`: OmniSafe's `kl_early_stop`. Epoch
+    `i` draws its minibatches from `fold_in(key, i)`, so a run stopped after `k` epochs is
+    the run of `k` epochs. Returns the carry, the steps' outputs `[update_epochs,
+    num_minibatches]` (a skipped epoch's are computed and not applied), the KL after each
+    epoch (the last kept one repeated once stopped) and which epochs ran."""
+
+    def epoch(state, i):
+        carry, stopped = state
+        stepped, out = epochs(step, carry, flat, jax.random.fold_in(key, i), 1, num_minibatches)
+        carry = jax.tree.map(lambda new, old: jnp.where(stopped, old, new), stepped, carry)
+        divergence = kl(carry)
+        out = jax.tree.map(lambda x: x[0], out)
+        return (carry, stopped | (divergence > target_kl)), (out, divergence, ~stopped)
+
+    (carry, _), (outs, kls, ran) = jax.lax.scan(
+        epoch, (carry, jnp.bool_(False)), jnp.arange(update_epochs)
+    )
+    return carry, outs, kls, ran
 
 
 def make_critic_update(

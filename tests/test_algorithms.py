@@ -547,19 +547,49 @@ def test_an_unknown_algorithm_name_lists_the_known_ones():
     assert ALGORITHMS.get("foo") is None and "CPO" in ALGORITHMS
 
 
-def test_cups_second_step_stops_after_the_epoch_that_passes_target_kl():
+def test_kl_stopped_epochs_stop_after_the_epoch_that_passes_target_kl():
     """OmniSafe's kl_early_stop: epochs after the first whose end is beyond target_kl are
     skipped, the learner (and its optimizer state) kept as it was."""
 
     def step(total, minibatch):  # each epoch adds the batch's sum: 4
-        return total + minibatch.sum(), None
+        return total + minibatch.sum(), minibatch.sum()
 
     def run(target_kl, epochs=3):
-        return first_order.kl_stopped_epochs(
+        return ppo.kl_stopped_epochs(
             step, jnp.float32(0.0), jnp.ones(4), jax.random.PRNGKey(0), epochs, 2,
             lambda total: total, jnp.float32(target_kl),
         )  # fmt: skip
 
-    total, kls = run(5.0)
+    total, outs, kls, ran = run(5.0)
     assert float(total) == 8.0 and kls.tolist() == [4.0, 8.0, 8.0]
+    assert outs.shape == (3, 2) and ran.tolist() == [True, True, False]
     assert float(run(math.inf)[0]) == 12.0 and float(run(0.0)[0]) == 4.0
+
+
+@pytest.mark.parametrize("target_kl, same_as_epochs", [(0.0, 1), (math.inf, 3)])
+def test_cups_first_step_is_ppo_with_omnisafes_kl_stop(target_kl, same_as_epochs):
+    """CUP.yaml's kl_early_stop on PPO's step (actor and critics): with target_kl 0 only the
+    first of 3 epochs runs, with an infinite one all 3, each equal to plain PPO's epochs
+    (one full-batch minibatch, so the shuffle order changes only float rounding)."""
+    actor, _, acting_params, batch = _setup(False)
+    critic = networks.Critic((8,), "tanh")
+    critic_params = critic.init(jax.random.PRNGKey(5), batch.obs[0])
+    tx = ppo.adam(lambda count: 1e-2)
+    learner = ppo.LearnerState(
+        acting_params, critic_params, tx.init(acting_params), tx.init(critic_params), None, None
+    )
+    batch = batch.replace(returns=jnp.linspace(-1.0, 1.0, N), old_dist=None,
+                          advantage=batch.reward_advantage)  # fmt: skip
+    as_rollout = jax.tree.map(lambda x: x[:, None], batch)
+    hp = _hp(target_kl=target_kl, vf_coef=0.5, max_grad_norm=0.5)
+
+    def run(epochs, kl_stop):
+        update = ppo.make_update(actor.apply, critic.apply, tx, tx, False, epochs, 1,
+                                 kl_stop=kl_stop)  # fmt: skip
+        return update(learner, as_rollout, jax.random.PRNGKey(7), hp, None)
+
+    stopped, info = run(3, True)
+    plain, plain_info = run(same_as_epochs, False)
+    for got, want in zip(jax.tree.leaves(stopped), jax.tree.leaves(plain), strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(info.approx_kl, plain_info.approx_kl, rtol=1e-4, atol=1e-8)
