@@ -514,6 +514,10 @@ def _train(args) -> int:
         print(f"wrote metrics to {args.json}")
     if args.save:
         print(f"saved policy to {result.save(args.save)}")
+    if args.run_dir:
+        print(
+            f"run directory {args.run_dir}: its policy/ loads with rcpo_jax.load or eval --run-dir"
+        )
     return 0
 
 

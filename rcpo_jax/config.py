@@ -503,9 +503,13 @@ def check_field_names(names: Any, options: Sequence[str] = ()) -> None:
     """UnknownFieldError naming the first of `names` that is no Config field (nor option)."""
     unknown = sorted(set(names) - set(field_names()) - set(options))
     if unknown:
+        import difflib
+
         also = f" nor an option ({', '.join(options)})" if options else ""
+        close = difflib.get_close_matches(unknown[0], [*field_names(), *options], n=3, cutoff=0.6)
+        hint = f"; did you mean {' or '.join(close)}?" if close else ""
         raise UnknownFieldError(
-            f"{unknown[0]}: not a Config field{also}; fields are {field_names()}"
+            f"{unknown[0]}: not a Config field{also}{hint} (fields are {field_names()})"
         )
 
 

@@ -55,7 +55,10 @@ def test_unknown_field():
     with pytest.raises(ValueError, match="learning_rate: not a Config field"):
         Config().replace(learning_rate=1e-3)
     # The constructor itself names it too (a ValueError, and a TypeError as Python's own).
-    with pytest.raises(ValueError, match=r"lagrange_lrr: not a Config field; fields are \["):
+    with pytest.raises(
+        ValueError,
+        match=r"lagrange_lrr: not a Config field; did you mean lagrange_lr\b.*\(fields are \[",
+    ):
         Config(lagrange_lrr=0.1)
     with pytest.raises(TypeError, match="lagrange_lrr"):
         Config(lagrange_lrr=0.1)
