@@ -214,31 +214,40 @@ def test_cli_resume_with_the_default_progress_table_after_kill_9(tmp_path):
     assert "Traceback" not in out.stderr
 
 
-@pytest.mark.timeout(300)
+def _training_started(cmd, cwd):
+    """`cmd` started and returned once its progress table prints a first row: compiling is
+    over (a SIGINT during XLA's compile waits for it to end, a minute on a loaded CPU)."""
+    proc = subprocess.Popen(cmd, env=ENV, cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.time() + 200
+    while time.time() < deadline and proc.poll() is None:
+        if proc.stdout.readline().strip()[:1].isdigit():
+            break
+    return proc
+
+
+@pytest.mark.timeout(400)
 def test_ctrl_c_says_in_one_line_what_the_run_directory_keeps(tmp_path):
     run_dir = tmp_path / "cp"
     base = [sys.executable, "-m", "rcpo_jax", "train", "--preset", "cartpole-seed",
             "--total-timesteps", "3000000", "--chunk-updates", "2",
             "--run-dir", str(run_dir)]  # fmt: skip
-    proc = _started_until_a_checkpoint(base, run_dir, tmp_path, stdout=subprocess.DEVNULL,
-                                       stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc = _training_started(base, tmp_path)
     checkpoints = run_dir / "checkpoints"
+    while proc.poll() is None and not (
+        checkpoints.exists() and [n for n in os.listdir(checkpoints) if ".tmp" not in n]
+    ):
+        time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err[-3000:]
     assert "Traceback" not in err and err.strip().count("\n") == 0, err
     kept = max(int(n.split("_")[1]) for n in os.listdir(checkpoints) if not n.endswith(".tmp"))
     assert f"keeps its checkpoint at update {kept}; the same command with --resume" in err
     # Without a run directory it says that nothing was kept.
-    proc = subprocess.Popen(base[:-2], env=ENV, cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
-    deadline = time.time() + 200
-    while time.time() < deadline and proc.poll() is None:
-        line = proc.stdout.readline()  # the progress table's first row: training has begun
-        if line.strip()[:1].isdigit():
-            break
+    proc = _training_started(base[:-2], tmp_path)
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "interrupted: nothing was saved" in err, err[-3000:]
 
 
