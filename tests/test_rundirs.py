@@ -214,11 +214,19 @@ def test_cli_resume_with_the_default_progress_table_after_kill_9(tmp_path):
     assert "Traceback" not in out.stderr
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT's default back, so that Python turns it into
+    KeyboardInterrupt even where the suite runs with SIGINT ignored (a background job of a
+    shell without job control, `nohup ... &`), which the child would inherit."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _training_started(cmd, cwd):
     """`cmd` started and returned once its progress table prints a first row: compiling is
     over (a SIGINT during XLA's compile waits for it to end, a minute on a loaded CPU)."""
     proc = subprocess.Popen(cmd, env=ENV, cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)  # fmt: skip
     deadline = time.time() + 200
     while time.time() < deadline and proc.poll() is None:
         if proc.stdout.readline().strip()[:1].isdigit():
