@@ -122,8 +122,9 @@ def make_update(
     )
 
     def with_old_dist(batch: ppo.Batch, actor_params) -> ppo.Batch:
-        dist = actor_apply(actor_params, batch.obs)
-        return batch.replace(old_dist=networks.per_sample(jax.lax.stop_gradient(dist), discrete))
+        return batch.replace(
+            old_dist=ppo.frozen_dist(actor_apply, actor_params, batch.obs, discrete)
+        )
 
     def projection_step(learner: ppo.LearnerState, minibatch: ppo.Batch, hp, constraint):
         def loss_fn(actor_params):
@@ -148,11 +149,8 @@ def make_update(
         if kind == "cup":
             flat = ppo.flatten(with_old_dist(batch, learner.actor_params))
             step = lambda ls, mb: projection_step(ls, mb, hp, constraint)  # noqa: E731
-
-            def kl(ls):  # KL(first step || now) over the batch, OmniSafe's stopping measure
-                dist = actor_apply(ls.actor_params, flat.obs)
-                return networks.kl_divergence(flat.old_dist, dist, discrete).mean()
-
+            # KL(first step || now) over the batch, OmniSafe's stopping measure
+            kl = ppo.mean_kl_from(flat.old_dist, actor_apply, flat.obs, discrete)
             second_key = jax.random.fold_in(key, 1)
             learner, *_ = ppo.kl_stopped_epochs(
                 step, learner, flat, second_key, update_epochs, num_minibatches, kl, hp.target_kl

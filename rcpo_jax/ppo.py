@@ -231,14 +231,8 @@ def make_update(
         if not kl_stop:
             learner, info = epochs(step, learner, flat, key, update_epochs, num_minibatches)
             return learner, _mean_over_epochs(info)
-        acting = networks.per_sample(
-            jax.lax.stop_gradient(actor_apply(learner.actor_params, flat.obs)), discrete
-        )
-
-        def kl(ls):
-            now = actor_apply(ls.actor_params, flat.obs)
-            return networks.kl_divergence(acting, now, discrete).mean()
-
+        acting = frozen_dist(actor_apply, learner.actor_params, flat.obs, discrete)
+        kl = mean_kl_from(acting, actor_apply, flat.obs, discrete)
         learner, info, _, ran = kl_stopped_epochs(
             step, learner, flat, key, update_epochs, num_minibatches, kl, hp.target_kl
         )
@@ -299,6 +293,24 @@ def _mean_over_epochs(info: Any, ran: jax.Array | None = None) -> Any:
         return jnp.tensordot(weight, per_epoch, axes=(0, 0))
 
     return jax.tree.map(mean, info)
+
+
+def frozen_dist(actor_apply: Callable, actor_params: Any, obs: jax.Array, discrete: bool):
+    """The policy `actor_params` gives on `obs`, per sample and without gradient: the
+    reference a KL is measured from (the acting policy, CUP's first-step policy)."""
+    dist = jax.lax.stop_gradient(actor_apply(actor_params, obs))
+    return networks.per_sample(dist, discrete)
+
+
+def mean_kl_from(frozen: Any, actor_apply: Callable, obs: jax.Array, discrete: bool) -> Callable:
+    """`kl(learner)`: mean KL(frozen || the learner's policy) over `obs`, OmniSafe's measure
+    for `kl_early_stop`."""
+
+    def kl(learner: LearnerState) -> jax.Array:
+        now = actor_apply(learner.actor_params, obs)
+        return networks.kl_divergence(frozen, now, discrete).mean()
+
+    return kl
 
 
 def kl_stopped_epochs(

@@ -86,20 +86,15 @@ class _Wrapper(Env):
 
     def init(self, key: jax.Array):
         state, obs = self.inner.init(key)
-        budget = self.start()
-        return BudgetState(state, budget), self.observe(obs, budget)
+        budget, obs = self.reference_reset(obs)
+        return BudgetState(state, budget), obs
 
     def transition(self, env_state: BudgetState, action: jax.Array):
+        """The inner step, then the budget's (`reference_transition`, as on MuJoCo C)."""
         state, obs, reward, cost, terminated = self.inner.transition(env_state.inner, action)
         cost = jnp.asarray(cost, jnp.float32).reshape(self.cost_shape)
-        budget, reward, ends = self.spend(env_state.budget, cost, reward)
-        return (
-            BudgetState(state, budget),
-            self.observe(obs, budget),
-            reward,
-            cost,
-            terminated | ends,
-        )
+        budget, obs, reward, ends = self.reference_transition(env_state.budget, obs, reward, cost)
+        return BudgetState(state, budget), obs, reward, cost, terminated | ends
 
     def reference(self) -> tuple[str, dict[str, Any]]:
         return self.inner.reference()
