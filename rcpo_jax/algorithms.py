@@ -12,8 +12,8 @@ entry's rule and the source of each default (OmniSafe's `configs/on-policy/*.yam
 
 Units: this library's constraint is a per-step average cost, OmniSafe's an episode's cost sum
 (1000 steps on the velocity tasks). A gain that multiplies the error (the PID's K_p, K_i,
-K_d) is OmniSafe's times 1000 here; OmniSafe's multiplier learning rate drives Adam, whose
-steps do not scale with the error, and is taken as it is for this library's plain ascent.
+K_d) is OmniSafe's times 1000 here; OmniSafe's multiplier learning rate drives Adam
+(`lagrange_optimizer='adam'`), whose steps do not scale with the error, and is taken as it is.
 This module holds only data.
 """
 
@@ -36,11 +36,12 @@ _PLAIN = dict(
     pid_kp=0.0,
     pid_kd=0.0,
     lagrange_max=math.inf,
+    lagrange_optimizer="sgd",
 )
 
-# OmniSafe's lagrange_cfgs for PPOLag, FOCOPS and CUP: lagrangian_multiplier_init 0.001,
-# lambda_lr 0.035 (with Adam there; plain ascent here).
-_LAGRANGE = dict(lagrange_init=0.001, lagrange_lr=0.035)
+# OmniSafe's lagrange_cfgs for PPOLag, TRPOLag, FOCOPS and CUP: lagrangian_multiplier_init
+# 0.001, lambda_lr 0.035, lambda_optimizer Adam.
+_LAGRANGE = dict(lagrange_init=0.001, lagrange_lr=0.035, lagrange_optimizer="adam")
 
 # OmniSafe's PID Lagrangian on the cost critic (CPPOPID.yaml, TRPOPID.yaml), gains x 1000.
 _PID_LAGRANGE = dict(
@@ -67,8 +68,9 @@ ALGORITHMS: dict[str, dict] = _Algorithms(
     {
         "PPO": dict(_PLAIN),
         # Tessler et al.'s RCPO: one critic on the penalized reward, (r - lambda c) / (1 + lambda)
-        # so that the critic's target keeps its scale as lambda grows (docs/algorithms.md).
-        "RCPO": {**_PLAIN, **_LAGRANGE, "normalize_penalty": True},
+        # so that the critic's target keeps its scale as lambda grows, and the paper's projected
+        # ascent on lambda (OmniSafe's RCPO steps it with Adam; docs/algorithms.md).
+        "RCPO": {**_PLAIN, **_LAGRANGE, "normalize_penalty": True, "lagrange_optimizer": "sgd"},
         "PPOLag": {**_PLAIN, **_LAGRANGE, "advantage": "cost_critic", "normalize_penalty": True},
         "CPPOPID": {
             **_PLAIN,
@@ -133,6 +135,7 @@ _TRUST_REGION = dict(
     pid_kp=0.0,
     pid_kd=0.0,
     lagrange_max=math.inf,
+    lagrange_optimizer="sgd",
     env_transform="none",
 )
 
@@ -143,8 +146,7 @@ _TRUST_REGION_ALGORITHMS: dict[str, dict] = {
         "policy_update": "trpo",
         "advantage": "cost_critic",
         "normalize_penalty": True,  # (A_r - lambda A_c) / (1 + lambda)
-        "lagrange_init": 0.001,
-        "lagrange_lr": 0.035,
+        **_LAGRANGE,
     },
     "TRPOPID": {
         **_TRUST_REGION,

@@ -17,6 +17,7 @@ from rcpo_jax import presets
 from rcpo_jax.envs import env_class
 from rcpo_jax.envs.transforms import TRANSFORMS as ENV_TRANSFORMS
 from rcpo_jax.lagrange import ESTIMATES as CONSTRAINT_ESTIMATES
+from rcpo_jax.lagrange import OPTIMIZERS as LAGRANGE_OPTIMIZERS
 
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
 ADVANTAGES = ("penalized", "cost_critic")
@@ -248,6 +249,15 @@ class Config:
         "(Sootla et al. 2022); 'early_terminated' = the episode ends when its cost sum exceeds "
         "the budget (Sun et al. 2021); the budget is cost_limit * the env's max_episode_steps",
         OneOf(ENV_TRANSFORMS),
+    )
+    lagrange_optimizer: str = _static(
+        "sgd",
+        "how the multiplier (the PID's integral term) follows its loss -lambda (C - alpha): "
+        "'sgd' = projected ascent lambda + lagrange_lr (C - alpha), RCPO's; 'adam' = an Adam "
+        "step of size about lagrange_lr whatever the error's scale, then a clamp to [0, "
+        "lagrange_max] (OmniSafe's lambda_optimizer: Adam, as in its PPOLag, TRPOLag, FOCOPS "
+        "and CUP)",
+        OneOf(LAGRANGE_OPTIMIZERS),
     )
     pid_d_delay: int = _static(
         10,

@@ -20,6 +20,12 @@ OmniSafe's PIDLagrangian (both EMAs start at 0, the delayed values too). With K_
 (the defaults) lambda_k = I_k, RCPO's `lambda <- max(0, lambda + lr (C - alpha))`, and a
 fixed multiplier (K_i = 0) never moves, not even for a non-finite C. An update without an
 estimate (no finished episode) leaves the whole state untouched.
+
+With optimizer 'adam' the integral term is instead one Adam step (PyTorch's defaults: betas
+0.9 and 0.999, eps 1e-8, bias-corrected) on the loss `-I e_k` with learning rate K_i, then
+clamped to [0, lagrange_max]: OmniSafe's `Lagrange` with `lambda_optimizer: Adam`, whose step
+is about K_i whatever the error's size (its units: an episode's cost sum there, a per-step
+average here, and the same step).
 """
 
 from __future__ import annotations
@@ -31,6 +37,9 @@ from flax import struct
 from rcpo_jax.ppo import broadcast_mask
 
 ESTIMATES = ("episodes", "rollout")
+# How the integral term follows the loss -I (C - alpha): plain projected ascent (RCPO) or Adam.
+OPTIMIZERS = ("sgd", "adam")
+_ADAM_B1, _ADAM_B2, _ADAM_EPS = 0.9, 0.999, 1e-8  # torch.optim.Adam's defaults
 
 
 @struct.dataclass
@@ -44,6 +53,9 @@ class LagrangeState:
     cost_ema_history: (
         jax.Array
     )  # [d_delay, ...]: ema_d(C) of the last d_delay updates, oldest first
+    adam_mu: jax.Array  # optimizer 'adam': first moment of the integral's gradient
+    adam_nu: jax.Array  # optimizer 'adam': second moment
+    adam_count: jax.Array  # optimizer 'adam': steps taken (for the bias correction)
 
 
 @struct.dataclass
@@ -75,6 +87,9 @@ def init(hp, d_delay: int) -> LagrangeState:
         error_ema=zeros,
         cost_ema=zeros,
         cost_ema_history=jnp.zeros((d_delay, *start.shape), jnp.float32),
+        adam_mu=zeros,
+        adam_nu=zeros,
+        adam_count=zeros,
     )
 
 
@@ -165,12 +180,38 @@ def multiplier_step(
     return jnp.where(has_estimate & (lagrange_lr > 0), stepped, multiplier)
 
 
-def pid_step(state: LagrangeState, constraint: jax.Array, has_estimate: jax.Array, hp):
+def adam_step(state: LagrangeState, constraint: jax.Array, hp) -> LagrangeState:
+    """One Adam step of the integral term on the loss `-I (C - cost_limit)`, clamped to
+    [0, lagrange_max] (OmniSafe's `Lagrange.update_lagrange_multiplier` with Adam)."""
+    grad = -(constraint - hp.cost_limit)
+    mu = _ADAM_B1 * state.adam_mu + (1.0 - _ADAM_B1) * grad
+    nu = _ADAM_B2 * state.adam_nu + (1.0 - _ADAM_B2) * grad**2
+    count = state.adam_count + 1.0
+    step = (mu / (1.0 - _ADAM_B1**count)) / (jnp.sqrt(nu / (1.0 - _ADAM_B2**count)) + _ADAM_EPS)
+    integral = jnp.clip(state.integral - hp.lagrange_lr * step, 0.0, hp.lagrange_max)
+    return state.replace(integral=integral, adam_mu=mu, adam_nu=nu, adam_count=count)
+
+
+def pid_step(
+    state: LagrangeState,
+    constraint: jax.Array,
+    has_estimate: jax.Array,
+    hp,
+    optimizer: str = "sgd",
+):
     """One PID Lagrangian step from the estimate C (see the module docstring)."""
     error = constraint - hp.cost_limit
-    integral = multiplier_step(
-        state.integral, constraint, hp.cost_limit, hp.lagrange_lr, has_estimate
-    )
+    if optimizer == "sgd":
+        integral = multiplier_step(
+            state.integral, constraint, hp.cost_limit, hp.lagrange_lr, has_estimate
+        )
+        moved = state.replace(integral=integral)
+    elif optimizer == "adam":
+        stepped = adam_step(state, constraint, hp)
+        moving = has_estimate & (hp.lagrange_lr > 0)
+        moved = jax.tree.map(lambda new, old: jnp.where(moving, new, old), stepped, state)
+    else:
+        raise ValueError(f"lagrange_optimizer: must be one of {OPTIMIZERS} (got {optimizer!r})")
     a_p, a_d = hp.pid_delta_p_ema_alpha, hp.pid_delta_d_ema_alpha
     error_ema = a_p * state.error_ema + (1.0 - a_p) * error
     cost_ema = a_d * state.cost_ema + (1.0 - a_d) * constraint
@@ -179,15 +220,18 @@ def pid_step(state: LagrangeState, constraint: jax.Array, has_estimate: jax.Arra
     # K_p = K_d = 0 lambda is the integral term bit for bit: RCPO.
     proportional = jnp.where(hp.pid_kp > 0, hp.pid_kp * error_ema, 0.0)
     derivative = jnp.where(hp.pid_kd > 0, hp.pid_kd * rise, 0.0)
-    multiplier = jnp.clip(integral + proportional + derivative, 0.0, hp.lagrange_max)
+    multiplier = jnp.clip(moved.integral + proportional + derivative, 0.0, hp.lagrange_max)
     history = jnp.concatenate([state.cost_ema_history[1:], cost_ema[None]], axis=0)
-    stepped = LagrangeState(multiplier, integral, error_ema, cost_ema, history)
+    stepped = moved.replace(
+        multiplier=multiplier, error_ema=error_ema, cost_ema=cost_ema, cost_ema_history=history
+    )
     return jax.tree.map(lambda new, old: jnp.where(has_estimate, new, old), stepped, state)
 
 
-def update(state: LagrangeState, est: Estimate, hp) -> LagrangeState:
-    """One multiplier update from a rollout's constraint estimate (`estimate(samples, kind)`)."""
-    return pid_step(state, est.constraint, est.has_estimate, hp)
+def update(state: LagrangeState, est: Estimate, hp, optimizer: str = "sgd") -> LagrangeState:
+    """One multiplier update from a rollout's constraint estimate (`estimate(samples, kind)`);
+    `optimizer` (static) is how the integral term moves, one of OPTIMIZERS."""
+    return pid_step(state, est.constraint, est.has_estimate, hp, optimizer)
 
 
 def excess(est: Estimate, cost_limit: jax.Array) -> jax.Array:

@@ -317,7 +317,7 @@ def make_program(
             discrete,
         )
         learner, info = update(state.learner, batch, update_key, hp, constraint)
-        multiplier = lagrange.update(state.lagrange, estimate, hp)
+        multiplier = lagrange.update(state.lagrange, estimate, hp, config.lagrange_optimizer)
         stats = state.obs_stats
         if config.normalize_observations:
             stats = normalize.update(stats, traj.obs)

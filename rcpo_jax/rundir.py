@@ -39,7 +39,10 @@ from rcpo_jax.result import Result
 CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.jsonl"
 KEEP_CHECKPOINTS = 2
-FORMAT = "rcpo_jax-checkpoint-1"
+# 2: the multiplier's state gained Adam's moments (lagrange_optimizer, 2026-12-18); a
+# checkpoint of another format is reported as such and kept, never read as damage.
+FORMAT = "rcpo_jax-checkpoint-2"
+_FORMAT_PREFIX = "rcpo_jax-checkpoint-"
 
 
 def holds_run(path: str) -> bool:
@@ -266,6 +269,8 @@ class RunDir:
         before it is tried; CheckpointError when checkpoints exist but none can be read.
         """
         updates = self.checkpoints()
+        if updates:
+            self._check_format(updates[-1])
         failures = []
         for update in reversed(updates):
             try:
@@ -293,6 +298,20 @@ class RunDir:
                 "update 0 in this directory, or start a new run directory"
             )
         return None
+
+    def _check_format(self, update: int) -> None:
+        """CheckpointError, touching nothing, when the checkpoint is another version's format."""
+        try:
+            with open(os.path.join(self._state_path(update), "manifest.json")) as f:
+                written = jsonio.load(f).get("format")
+        except (OSError, ValueError, AttributeError):
+            return  # unreadable: restore's fallback reports it
+        if isinstance(written, str) and written.startswith(_FORMAT_PREFIX) and written != FORMAT:
+            raise CheckpointError(
+                f"run_dir: the checkpoints of {self.path} are format {written!r}, written by "
+                f"another rcpo_jax version (this one reads {FORMAT!r}); nothing was changed: "
+                "resume with the version that wrote them, or start a new run directory"
+            )
 
     def _discard_after(self, update: int) -> None:
         """Move unreadable checkpoints newer than `update` aside (kept, never deleted)."""

@@ -104,6 +104,60 @@ def test_lambda_stays_in_zero_to_the_cap(estimates, ki, kp, kd, cap, d_delay):
         assert 0.0 <= lam <= np.float32(cap)
 
 
+def run_adam(hp: HP, estimates):
+    """Multipliers after each estimate under lagrange_optimizer='adam'."""
+    state = lagrange.init(hp, 1)
+    out = []
+    for c in estimates:
+        has = c is not None
+        c = jnp.float32(0.0 if c is None else c)
+        state = lagrange.pid_step(state, c, jnp.bool_(has), hp, "adam")
+        out.append(float(state.multiplier))
+    return out
+
+
+def optax_reference(hp: HP, estimates):
+    """OmniSafe's Lagrange with lambda_optimizer Adam, written with optax: the loss
+    -lambda (C - alpha), one Adam step per estimate, the parameter clamped to [0, cap] after
+    it (the moments are not); a rollout without an estimate is no step at all."""
+    import optax
+
+    opt = optax.adam(hp.lagrange_lr, b1=0.9, b2=0.999, eps=1e-8)
+    lam = jnp.float32(hp.lagrange_init)
+    opt_state = opt.init(lam)
+    out = []
+    for c in estimates:
+        if c is not None:
+            grad = jax.grad(lambda x, c=c: -x * (c - hp.cost_limit))(lam)
+            step, opt_state = opt.update(grad, opt_state, lam)
+            lam = jnp.clip(optax.apply_updates(lam, step), 0.0, hp.lagrange_max)
+        out.append(float(lam))
+    return out
+
+
+def test_adam_multiplier_matches_optax_adam_with_omnisafes_clamp():
+    rng = np.random.default_rng(1)
+    estimates = list(0.02 + 0.03 * np.sin(np.arange(160) / 10) + 0.01 * rng.normal(size=160))
+    estimates[5] = estimates[40] = None
+    hp = HP(cost_limit=0.025, lagrange_lr=0.035, lagrange_init=0.001, lagrange_max=2.0)
+    ours = run_adam(hp, estimates)
+    np.testing.assert_allclose(ours, optax_reference(hp, estimates), rtol=1e-5, atol=1e-6)
+    assert max(ours) > 0.1 and min(ours) == 0.0  # it both rose and hit the floor
+    capped = HP(cost_limit=0.0, lagrange_lr=0.5, lagrange_init=0.001, lagrange_max=2.0)
+    assert run_adam(capped, [1.0] * 8)[-1] == pytest.approx(2.0)  # clamped at the cap
+
+
+def test_adams_first_step_is_its_learning_rate_whatever_the_error():
+    # Bias-corrected Adam's first step is lr * g / (|g| + eps): 0.035 for an error of 1e-3
+    # or of 1e3 (an episode's cost sum), the reason OmniSafe's lambda_lr carries over.
+    hp = HP(cost_limit=0.0, lagrange_lr=0.035, lagrange_init=0.001)
+    for error in (1e-3, 1.0, 1e3):
+        assert run_adam(hp, [error]) == [pytest.approx(0.036, abs=2e-6)]
+        assert run_adam(hp, [-error]) == [0.0]
+    fixed = HP(lagrange_lr=0.0, lagrange_init=0.5)
+    assert run_adam(fixed, [float("nan"), float("inf"), None]) == [0.5, 0.5, 0.5]
+
+
 def test_violated_constraint_raises_only_its_own_multiplier():
     hp = HP(cost_limit=jnp.array([0.25, 0.025]), lagrange_lr=jnp.array([0.1, 0.1]),
             lagrange_init=jnp.array([1.0, 1.0]))  # fmt: skip
@@ -114,7 +168,7 @@ def test_violated_constraint_raises_only_its_own_multiplier():
     np.testing.assert_allclose(lagrange.penalty(state, cost), [[1.025 * 2 + 0.9975 * 3]], rtol=1e-6)
 
 
-def rcpo_only(state, constraint, has_estimate, hp):
+def rcpo_only(state, constraint, has_estimate, hp, optimizer="sgd"):
     """The rule before the PID family: projected ascent on lambda (the seed's)."""
     lam = lagrange.multiplier_step(
         state.multiplier, constraint, hp.cost_limit, hp.lagrange_lr, has_estimate
@@ -195,6 +249,7 @@ def test_a_sweep_over_gains_and_limits_compiles_once():
         (dict(pid_delta_p_ema_alpha=1.0), "pid_delta_p_ema_alpha: must be in [0, 1)"),
         (dict(lagrange_max=0.0), "lagrange_max: must be > 0"),
         (dict(pid_d_delay=0), "pid_d_delay: must be a positive integer"),
+        (dict(lagrange_optimizer="Adam"), "lagrange_optimizer: must be one of ('sgd', 'adam')"),
     ],
 )
 def test_bad_multiplier_fields_are_named(changes, message):

@@ -118,6 +118,18 @@ def test_no_readable_checkpoint_is_a_checkpoint_error(tmp_path):
         rcpo_jax.train(SMALL, chunk_updates=5, run_dir=str(run_dir), resume=True)
 
 
+def test_another_versions_checkpoint_is_named_and_kept(tmp_path):
+    run_dir = tmp_path / "run"
+    rcpo_jax.train(SMALL, chunk_updates=5, run_dir=str(run_dir))
+    before = sorted(os.listdir(run_dir / "checkpoints"))
+    for name in before:
+        manifest = run_dir / "checkpoints" / name / "manifest.json"
+        manifest.write_text(manifest.read_text().replace("checkpoint-2", "checkpoint-1"))
+    with pytest.raises(CheckpointError, match="format 'rcpo_jax-checkpoint-1', written by another"):
+        rcpo_jax.train(SMALL, chunk_updates=5, run_dir=str(run_dir), resume=True)
+    assert sorted(os.listdir(run_dir / "checkpoints")) == before  # nothing moved aside
+
+
 HALFCHEETAH = Config.preset(
     "halfcheetah-seed",
     total_timesteps=4 * 8 * 6,
