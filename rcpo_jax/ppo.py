@@ -141,12 +141,14 @@ def clip_by_global_norm(grads: Any, max_norm: jax.Array) -> tuple[Any, jax.Array
     return jax.tree.map(lambda g: g * scale, grads), norm
 
 
-def adam(learning_rate: Callable[[jax.Array], jax.Array]) -> optax.GradientTransformation:
-    """Adam (eps 1e-5, as SB3 and PureJaxRL) with a learning-rate schedule of the step count."""
-    return optax.chain(
-        optax.scale_by_adam(eps=1e-5),
-        optax.scale_by_schedule(lambda count: -learning_rate(count)),
-    )
+def adam(learning_rate: jax.Array | float) -> optax.GradientTransformation:
+    """Adam (eps 1e-5, as SB3 and PureJaxRL) at this update's learning rate.
+
+    The rate is given, not read from the optimizer's step count: an update may take a varying
+    number of steps (a KL early stop) or two passes on one optimizer (CUP's two steps), and a
+    schedule of the count then ran past its end, where a linear decay turns negative.
+    """
+    return optax.chain(optax.scale_by_adam(eps=1e-5), optax.scale(-learning_rate))
 
 
 @struct.dataclass

@@ -144,19 +144,15 @@ class Program:
     run: Callable[[TrainState, HyperParams, jax.Array], tuple[TrainState, Metrics]]
 
 
-def _optimizers(config: Config, hp: HyperParams):
-    steps_per_update = config.update_epochs * config.num_minibatches
-    num_updates = config.num_updates
-
-    def schedule(base_lr):
-        if not config.anneal_lr:
-            return lambda count: base_lr
-        return lambda count: base_lr * (1.0 - (count // steps_per_update) / num_updates)
-
+def _optimizers(config: Config, hp: HyperParams, update: jax.Array | int = 0):
+    """The three Adams at update `update`'s rates (0-based): with `anneal_lr`, each base rate
+    times 1 - update / num_updates, once per update however many steps it takes (OmniSafe's
+    linear_lr_decay steps its scheduler once per epoch)."""
+    fraction = 1.0 - update / config.num_updates if config.anneal_lr else 1.0
     return (
-        ppo.adam(schedule(hp.actor_lr)),
-        ppo.adam(schedule(hp.critic_lr)),
-        ppo.adam(schedule(hp.cost_critic_lr)),
+        ppo.adam(hp.actor_lr * fraction),
+        ppo.adam(hp.critic_lr * fraction),
+        ppo.adam(hp.cost_critic_lr * fraction),
     )
 
 
@@ -313,7 +309,7 @@ def make_program(
             actor.apply,
             critic.apply,
             None if cost_critic is None else cost_critic.apply,
-            updates.Optimizers(*_optimizers(config, hp)),
+            updates.Optimizers(*_optimizers(config, hp, state.update)),
             discrete,
         )
         learner, info = update(state.learner, batch, update_key, hp, constraint)

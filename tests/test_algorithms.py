@@ -216,7 +216,7 @@ def test_update_step_equals_the_transcription(kind):
     critic_params = critic.init(jax.random.PRNGKey(5), batch.obs[0])
     cost_critic = networks.Critic((8,), "tanh")
     cost_params = cost_critic.init(jax.random.PRNGKey(6), batch.obs[0])
-    tx = ppo.adam(lambda count: 1e-2)
+    tx = ppo.adam(1e-2)
     learner = ppo.LearnerState(
         acting_params, critic_params, tx.init(acting_params), tx.init(critic_params),
         cost_params, tx.init(cost_params),
@@ -576,7 +576,7 @@ def test_cups_first_step_is_ppo_with_omnisafes_kl_stop(target_kl, same_as_epochs
     actor, _, acting_params, batch = _setup(False)
     critic = networks.Critic((8,), "tanh")
     critic_params = critic.init(jax.random.PRNGKey(5), batch.obs[0])
-    tx = ppo.adam(lambda count: 1e-2)
+    tx = ppo.adam(1e-2)
     learner = ppo.LearnerState(
         acting_params, critic_params, tx.init(acting_params), tx.init(critic_params), None, None
     )

@@ -161,3 +161,28 @@ def test_rcpo_moves_the_cart_left():
     constrained = m["episode_cost"][:2, late].mean()
     unconstrained = m["episode_cost"][2:, late].mean()
     assert constrained < unconstrained - 0.5, (constrained, unconstrained)
+
+
+def test_learning_rate_anneals_once_per_update_however_many_steps_it_takes():
+    # CUP steps the actor's Adam twice per update and a KL stop takes fewer steps: the rate
+    # must follow the update index k (1 - k / num_updates), never the optimizer's step count,
+    # which ran past the schedule's end, where a linear decay is negative (CUP climbed its loss).
+    import jax.numpy as jnp
+
+    from rcpo_jax import program
+
+    config = SMALL  # anneal_lr=True, 12 updates
+    hp = config.hyperparams()
+    params = {"w": jnp.zeros(3)}
+    grad = {"w": jnp.ones(3)}
+    for k, prior_steps in [(0, 0), (5, 0), (5, 400), (11, 3 * 12 * 32)]:
+        tx, *_ = program._optimizers(config, hp, jnp.int32(k))
+        state = tx.init(params)
+        for _ in range(prior_steps):
+            _, state = tx.update(grad, state, params)
+        step, _ = tx.update(grad, state, params)
+        expected = -float(hp.actor_lr) * (1.0 - k / config.num_updates)
+        np.testing.assert_allclose(step["w"], expected, rtol=1e-3)
+    fixed, *_ = program._optimizers(SMALL.replace(anneal_lr=False), hp, jnp.int32(11))
+    step, _ = fixed.update(grad, fixed.init(params), params)
+    np.testing.assert_allclose(step["w"], -float(hp.actor_lr), rtol=1e-3)
