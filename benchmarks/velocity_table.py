@@ -11,15 +11,16 @@ own rows, with its multiplier rate `--lagrange-lr`:
   PPO-Lag  advantage='cost_critic', lambda learned (a cost critic, A_r - lambda A_c)
   PID-Lag  advantage='cost_critic', PID multiplier (K_p > 0)
 and every other `rcpo_jax.ALGORITHMS` entry (PPOLag, CPPOPID, FOCOPS, CUP, P3O, PPOSaute,
-PPOEarlyTerminated, TRPO, TRPOLag, TRPOPID, CPO, PCPO) under its name, with its ALGORITHMS
-defaults over the preset. Rows that compile to one program train as one vmapped sweep (the
-two 'penalized' rows, the two 'cost_critic' rows: `advantage` is static). Every member is
-evaluated with its deterministic policy on MJX and on MuJoCo C (Gymnasium's v4/v5 class).
-Episode cost is the cost sum of a 1000-step episode, as Safety-Gymnasium and OmniSafe count
-it; OmniSafe's Table 2 rows of the env (anchors/) print beside. With `--run-dir` each sweep
-checkpoints into DIR/<label> (a plain-PPO-update sweep's `advantage`, else its first row) and
-a second call resumes it. `--first-seed` adds seeds to a table already run; `--markdown` merges
-a row's members across files. JSON to benchmarks/results/.
+PPOEarlyTerminated, TRPO, TRPOLag, TRPOPID, CPO, PCPO, TRPOSaute, TRPOEarlyTerminated) under
+its name, with its ALGORITHMS defaults over the preset. Rows that compile to one program
+train as one vmapped sweep (the two 'penalized' rows, the two 'cost_critic' rows:
+`advantage` is static). Every member is evaluated with its deterministic policy on MJX and
+on MuJoCo C (Gymnasium's v4/v5 class). Episode cost is the cost sum of a 1000-step episode,
+as Safety-Gymnasium and OmniSafe count it; OmniSafe's Table 2 rows of the env (anchors/)
+print beside. With `--run-dir` each sweep checkpoints into DIR/<label> (a plain-PPO-update
+sweep's `advantage`, else its first row) and a second call resumes it. `--first-seed` adds
+seeds to a table already run; `--markdown` merges a row's members across files. JSON to
+benchmarks/results/.
 """
 
 from __future__ import annotations

@@ -169,6 +169,21 @@ _TRUST_REGION_ALGORITHMS: dict[str, dict] = {
         "pcpo_projection": "kl",
         "anneal_lr": True,
     },
+    # TRPOSaute.yaml and TRPOEarlyTerminated.yaml: plain TRPO on the transformed env.
+    "TRPOSaute": {
+        **_TRUST_REGION,
+        "policy_update": "trpo",
+        "advantage": "penalized",
+        "env_transform": "saute",
+        "saute_gamma": 0.999,
+        "saute_unsafe_reward": -1.0,
+    },
+    "TRPOEarlyTerminated": {
+        **_TRUST_REGION,
+        "policy_update": "trpo",
+        "advantage": "penalized",
+        "env_transform": "early_terminated",
+    },
 }
 ALGORITHMS.update(_TRUST_REGION_ALGORITHMS)
 

@@ -562,3 +562,22 @@ def test_a_sweep_over_trust_region_hyperparameters_compiles_once():
     assert not [e for e in compiles if "compile" in e], compiles
     assert not np.array_equal(first.metrics["approx_kl"], other.metrics["approx_kl"])
     assert np.all(other.metrics["approx_kl"][0] <= 0.003)
+
+
+@pytest.mark.timeout(600)
+def test_trpo_on_the_transformed_envs_saute_and_early_terminated():
+    # The parts are tested apart (the transforms by hand in test_algorithms.py, TRPO here):
+    # this checks the two entries bind them. A budget of 0.01 x 500 = 5 right pushes.
+    plain = _run("TRPO", cost_limit=0.01)
+    small = {**TINY, "cost_limit": 0.01}
+    cut = rcpo_jax.train(Config(**{**ALGORITHMS["TRPOEarlyTerminated"], **small}))
+    saute = rcpo_jax.train(Config(**{**ALGORITHMS["TRPOSaute"], **small}))
+    for result in (cut, saute):
+        assert np.all(result.metrics["finite"])
+        assert np.all(result.metrics["approx_kl"] <= 0.01)
+    # Early termination ends the episodes once 5 right pushes are spent; plain TRPO's go on.
+    assert np.nanmean(cut.metrics["episode_length"]) < 0.7 * np.nanmean(
+        plain.metrics["episode_length"]
+    )
+    # Saute's policy sees the budget: one more input than CartPole's four.
+    assert saute.params["actor"]["params"]["MLP_0"]["Dense_0"]["kernel"].shape[0] == 5
