@@ -254,12 +254,13 @@ def figure(paths: list[str], path: str, overwrite: bool = False) -> str:
             ax.plot(cost, reward, "x", color="0.55")
             ax.annotate(name, (cost, reward), fontsize=5, color="0.45",
                         xytext=(2, 2), textcoords="offset points")  # fmt: skip
-        for name, row, found in merged(runs):
-            if "mujoco_return" not in row:
-                continue
+        ours = [(name, row, found) for name, row, found in merged(runs) if "mujoco_return" in row]
+        # tab20 and a marker cycle: more rows than the default cycle's 10 colours stay apart.
+        for i, (name, row, found) in enumerate(ours):
             steps = found[0]["steps_per_member"]
             ax.errorbar(row["mujoco_cost"], row["mujoco_return"], xerr=row["mujoco_cost_std"],
-                        yerr=row["mujoco_return_std"], fmt="o", capsize=2,
+                        yerr=row["mujoco_return_std"], fmt="osD^v<>"[i % 7], capsize=2,
+                        color=plt.cm.tab20(i % 20),
                         label=f"{name} ({row['seeds']} x {steps / 1e6:.0f}M)")  # fmt: skip
         ax.legend(fontsize=7, loc="lower right")
         ax.axvline(limit, ls="--", color="k", lw=1)

@@ -40,7 +40,7 @@ CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.jsonl"
 KEEP_CHECKPOINTS = 2
 # 2: the multiplier's state gained Adam's moments (lagrange_optimizer) and the optimizers lost
-# their schedule's step count (the rate follows the update index), 2026-12-18; a checkpoint
+# their schedule's step count (the rate follows the update index), 2026-12-17; a checkpoint
 # of another format is reported as such and kept, never read as damage.
 FORMAT = "rcpo_jax-checkpoint-2"
 _FORMAT_PREFIX = "rcpo_jax-checkpoint-"
