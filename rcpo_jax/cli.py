@@ -85,15 +85,21 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
             group.add_argument(flag, dest=field.name, default=None, type=ftype, help=text)
 
 
-def config_from_args(args: argparse.Namespace, saved: dict[str, Any] | None = None) -> Config:
+def config_from_args(
+    args: argparse.Namespace, saved: dict[str, Any] | None = None, notes: list | None = None
+) -> Config:
     """The Config the flags describe: preset (or defaults), then `--algo`'s fields, then the
     fields given as flags.
 
     Without `--preset`, `--env` starts from that env's preset in `presets.ENV_DEFAULTS`
     (HalfCheetah's large-batch settings, not CartPole's defaults), and says so on stderr.
-    `saved` (from `saved_run`) is the base instead when no `--preset` is given.
+    `saved` (from `saved_run`) is the base instead when no `--preset` is given. What else it
+    notes (the fields `--algo` set, a lambda fixed at 0 by Config's defaults) goes to stderr
+    once the config is valid, or into `notes` when given (`train` prints them after the run,
+    so that a refused command still prints one error line).
     """
     preset = args.preset
+    said, notes = notes is None, [] if notes is None else notes  # an error stays one line
     if saved is not None and preset is None:  # --resume alone continues the saved config
         base = Config.from_dict(saved["config"])
     else:
@@ -106,9 +112,26 @@ def config_from_args(args: argparse.Namespace, saved: dict[str, Any] | None = No
                     note += " (lagrange_lr 0: lambda stays fixed; pass --lagrange-lr for RCPO)"
                 print(note, file=sys.stderr)
         base = Config.preset(preset) if preset else Config()
+        unset = args.lagrange_lr is None and args.algo is None and args.lagrange_init is None
+        train = getattr(args, "command", None) == "train"  # a sweep's axes may set lambda
+        defaults = not preset or not presets.PRESETS[preset]  # Config's own defaults
+        if train and defaults and unset and not base.lagrange_lr and not base.lagrange_init:
+            notes.append(
+                "note: Config's defaults kept lambda fixed at 0 (plain PPO); pass --lagrange-lr "
+                "for RCPO, or --preset cartpole-seed (the seed's RCPO run)"
+            )
     if args.algo is not None:
-        base = base.replace(**ALGORITHMS[args.algo])
-    return base.replace(**_given_fields(args))
+        entry = ALGORITHMS[args.algo]
+        given = _given_fields(args)
+        changed = [f"{k}={v!r}" for k, v in entry.items()
+                   if k not in given and getattr(base, k) != v]  # fmt: skip
+        if changed:
+            notes.append(f"note: --algo {args.algo} set {', '.join(changed)}")
+        base = base.replace(**entry)
+    config = base.replace(**_given_fields(args))
+    for note in notes if said else ():
+        print(note, file=sys.stderr)
+    return config
 
 
 def _given_fields(args: argparse.Namespace) -> dict[str, Any]:
@@ -476,7 +499,8 @@ def _train(args) -> int:
 
     saved = saved_run(args)
     _check_run_kind(args, saved)
-    config = config_from_args(args, saved)
+    notes: list[str] = []
+    config = config_from_args(args, saved, notes)
     axes = None
     if args.command == "sweep":
         if not args.sweep and not args.grid and saved and saved.get("axes"):
@@ -486,6 +510,7 @@ def _train(args) -> int:
         zipped = parse_axes(args.sweep, config)
         axes = combine_axes(config, zipped, parse_axes(args.grid, config, "--grid"))
         runner.check_axes(config, axes)
+    _check_outputs_apart(args)
     check_new_path("--json", args.json)
     check_new_path("--save", args.save)
     options = dict(
@@ -504,21 +529,41 @@ def _train(args) -> int:
     else:
         result = runner.sweep(config, **options, **axes)
     print(summary(result))
+    for note in notes:
+        print(note, file=sys.stderr)
     if not args.run_dir and not args.save:
         print(
             "note: the trained policy was not kept; pass --save DIR or --run-dir DIR to keep it",
             file=sys.stderr,
         )
+    if args.save:  # the policy first: it is what a failed write after it would lose
+        print(f"saved policy to {result.save(args.save)}")
     if args.json:
         _write_json(result, args.json)
         print(f"wrote metrics to {args.json}")
-    if args.save:
-        print(f"saved policy to {result.save(args.save)}")
     if args.run_dir:
+        member = " --member N" if axes is not None else ""
         print(
-            f"run directory {args.run_dir}: its policy/ loads with rcpo_jax.load or eval --run-dir"
+            f"run directory {args.run_dir}: its policy/ loads with rcpo_jax.load or eval "
+            f"--run-dir {args.run_dir}{member}"
         )
     return 0
+
+
+def _check_outputs_apart(args) -> None:
+    """UsageError before training when two of the run's outputs would be one path: --json and
+    --save the same, or --save / --json inside the --run-dir the run writes."""
+    where = lambda p: os.path.realpath(os.path.abspath(p))  # noqa: E731
+    if args.json and args.save and where(args.json) == where(args.save):
+        raise UsageError(f"--json, --save: both name {args.save}; give each its own path")
+    if args.run_dir:
+        run_dir = where(args.run_dir)
+        for flag, path in (("--save", args.save), ("--json", args.json)):
+            if path and os.path.commonpath([run_dir, where(path)]) == run_dir:
+                raise UsageError(
+                    f"{flag}: {path} lies inside --run-dir {args.run_dir}, which the run "
+                    "writes (its policy/ is kept there); choose a path outside it"
+                )
 
 
 def _check_run_kind(args, saved: dict[str, Any] | None) -> None:

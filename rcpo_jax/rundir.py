@@ -87,7 +87,8 @@ def _extension(saved: dict[str, Any], current: dict[str, Any]) -> str | None:
     if old.get("anneal_lr"):
         return (
             "total_timesteps cannot change on resume with anneal_lr=True: the learning-rate "
-            "schedule of the updates already run depends on it"
+            "schedule of the updates already run depends on it (a run meant to be extended "
+            "starts with anneal_lr=False, --no-anneal-lr)"
         )
     return None
 

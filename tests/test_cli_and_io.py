@@ -61,6 +61,17 @@ def test_cli_rejects_bad_input_before_compiling(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["train", *TINY_FLAGS, "--json", str(existing)])
     assert "exists" in capsys.readouterr().err and existing.read_text() == "{}"
+    # Two outputs on one path fail before training, not after it (the policy lost).
+    same = str(tmp_path / "out")
+    for argv, message in [
+        (["--save", same, "--json", same], f"--json, --save: both name {same}"),
+        (["--run-dir", same, "--save", same + "/policy"], "--save: " + same + "/policy lies"),
+        (["--run-dir", same, "--json", same + "/m.json"], "inside --run-dir"),
+    ]:
+        with pytest.raises(SystemExit):
+            main(["train", *TINY_FLAGS, *argv])
+        assert message in capsys.readouterr().err
+    assert not os.path.exists(same)
 
 
 def test_help_explains_every_field(capsys):
@@ -206,12 +217,20 @@ def test_cli_env_without_preset_starts_from_the_envs_preset(capsys):
     )
     assert config == Config.preset("halfcheetah-fast", num_envs=8)
     assert "starting from preset halfcheetah-fast" in capsys.readouterr().err
-    # An explicit preset wins, and CartPole (Config's defaults) says nothing.
+    # An explicit preset wins and says nothing; CartPole (Config's defaults) says that its
+    # lambda stays at 0, unless a multiplier flag or --algo is given.
     args = parser.parse_args(["train", "--env", "halfcheetah", "--preset", "halfcheetah-seed"])
     assert config_from_args(args) == Config.preset("halfcheetah-seed")
+    assert capsys.readouterr().err == ""
     assert config_from_args(parser.parse_args(["train", "--env", "cartpole"])) == Config()
     assert config_from_args(parser.parse_args(["train"])) == Config()
+    assert capsys.readouterr().err.count("lambda fixed at 0 (plain PPO)") == 2
+    config_from_args(parser.parse_args(["train", "--lagrange-lr", "0.1"]))
     assert capsys.readouterr().err == ""
+    config = config_from_args(parser.parse_args(["train", "--algo", "CUP"]))
+    err = capsys.readouterr().err
+    assert "--algo CUP set policy_update='cup'" in err and "lagrange_optimizer='adam'" in err
+    assert "plain PPO" not in err and config.policy_update == "cup"
     assert set(presets.ENV_DEFAULTS.values()) <= set(presets.names())
 
 
