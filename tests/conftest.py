@@ -72,3 +72,17 @@ def project_root_stays_clean():
     yield
     left = sorted(root_entries() - before)
     assert not left, f"the tests left {left} in the project root"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Free every compiled program after each test module. An xdist worker otherwise holds all
+    it compiled (rcpo_jax's program cache and JAX's own) for the whole session, MJX programs
+    among them: twice, late in a clean-clone run on the 2-core, 24 GiB CI machine, a worker
+    aborted inside XLA (compiling, then serialising for the disk cache). The disk cache keeps
+    a later module's recompile of the same program cheap."""
+    yield
+    from rcpo_jax import compiling
+
+    compiling._COMPILED.clear()
+    jax.clear_caches()
