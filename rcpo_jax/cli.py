@@ -120,15 +120,15 @@ def config_from_args(
                 "note: Config's defaults kept lambda fixed at 0 (plain PPO); pass --lagrange-lr "
                 "for RCPO, or --preset cartpole-seed (the seed's RCPO run)"
             )
+    given = _given_fields(args)
     if args.algo is not None:
         entry = ALGORITHMS[args.algo]
-        given = _given_fields(args)
         changed = [f"{k}={v!r}" for k, v in entry.items()
                    if k not in given and getattr(base, k) != v]  # fmt: skip
         if changed:
             notes.append(f"note: --algo {args.algo} set {', '.join(changed)}")
         base = base.replace(**entry)
-    config = base.replace(**_given_fields(args))
+    config = base.replace(**given)
     for note in notes if said else ():
         print(note, file=sys.stderr)
     return config
@@ -553,7 +553,7 @@ def _train(args) -> int:
 def _check_outputs_apart(args) -> None:
     """UsageError before training when two of the run's outputs would be one path: --json and
     --save the same, or --save / --json inside the --run-dir the run writes."""
-    where = lambda p: os.path.realpath(os.path.abspath(p))  # noqa: E731
+    where = os.path.realpath  # absolute, links resolved
     if args.json and args.save and where(args.json) == where(args.save):
         raise UsageError(f"--json, --save: both name {args.save}; give each its own path")
     if args.run_dir:
