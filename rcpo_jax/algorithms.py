@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import math
 
+from rcpo_jax.suggest import hint
+
 # OmniSafe's velocity tasks run 1000-step episodes: a gain on the episode's cost sum is this
 # many times smaller than the same gain on the per-step average.
 _EPISODE_STEPS = 1000
@@ -61,7 +63,7 @@ class _Algorithms(dict):
     """A dict whose unknown name is a KeyError that lists the known ones."""
 
     def __missing__(self, name: str) -> dict:
-        raise KeyError(f"ALGORITHMS: {name!r} is not one of {list(self)}")
+        raise KeyError(f"ALGORITHMS: {name!r} is not one of {list(self)}{hint(name, self)}")
 
 
 ALGORITHMS: dict[str, dict] = _Algorithms(

@@ -10,13 +10,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import re
 import sys
 import warnings
 from typing import Any
 
 import numpy as np
 
-from rcpo_jax import envs, jsonio, paths, presets, rundir
+from rcpo_jax import envs, jsonio, paths, presets, rundir, suggest
 from rcpo_jax.acting import make_env
 from rcpo_jax.algorithms import ALGORITHMS
 from rcpo_jax.config import (
@@ -35,6 +36,20 @@ def per_constraint_value(text: str) -> float | tuple[float, ...]:
 
 
 per_constraint_value.__name__ = "number or comma-separated numbers"
+
+
+def whole_number(text: str) -> int:
+    """`1000000`, `1_000_000` or `1e6` -> 1000000: an integer, also in scientific notation."""
+    try:
+        return int(text)
+    except ValueError:
+        value = float(text)  # ValueError: argparse says "invalid integer value"
+        if not value.is_integer():
+            raise ValueError(text) from None
+        return int(value)
+
+
+whole_number.__name__ = "integer"
 
 
 def add_config_flags(parser: argparse.ArgumentParser) -> None:
@@ -82,7 +97,8 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
                 flag, dest=field.name, default=None, type=per_constraint_value, help=text
             )
         else:
-            group.add_argument(flag, dest=field.name, default=None, type=ftype, help=text)
+            parse = whole_number if ftype is int else ftype
+            group.add_argument(flag, dest=field.name, default=None, type=parse, help=text)
 
 
 def config_from_args(
@@ -356,6 +372,11 @@ class _Parser(argparse.ArgumentParser):
     """argparse with the one error style of this CLI."""
 
     def error(self, message: str):
+        choice = re.match(r"(.*invalid choice: '(.*)') (\(choose from (.*)\))$", message)
+        if choice:  # `--algo ppolag`: the choice spelled nearly so
+            head, value, tail, known = choice.groups()
+            near = suggest.hint(value, re.findall(r"'([^']*)'", known))
+            message = f"{head}{near} {tail}"
         raise UsageError(f"{message} (see {self.prog} --help)")
 
 

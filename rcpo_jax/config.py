@@ -13,8 +13,9 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from rcpo_jax import presets
+from rcpo_jax import presets, suggest
 from rcpo_jax.envs import env_class
+from rcpo_jax.envs import names as envs_names
 from rcpo_jax.envs.transforms import TRANSFORMS as ENV_TRANSFORMS
 from rcpo_jax.lagrange import ESTIMATES as CONSTRAINT_ESTIMATES
 from rcpo_jax.lagrange import OPTIMIZERS as LAGRANGE_OPTIMIZERS
@@ -452,7 +453,10 @@ class Config:
     def preset(cls, name: str, **changes: Any) -> Config:
         """A named preset (see rcpo_jax.presets.PRESETS), optionally with fields changed."""
         if name not in presets.PRESETS:
-            raise ValueError(f"preset: must be one of {presets.names()} (got {name!r})")
+            raise ValueError(
+                f"preset: must be one of {presets.names()} (got {name!r})"
+                f"{suggest.hint(name, presets.names())}"
+            )
         fields = presets.PRESETS[name]
         config = cls(**fields)
         _set_origins(config, dict.fromkeys(fields, fields.get("env", DEFAULTS_ENV)))
@@ -513,11 +517,8 @@ def check_field_names(names: Any, options: Sequence[str] = ()) -> None:
     """UnknownFieldError naming the first of `names` that is no Config field (nor option)."""
     unknown = sorted(set(names) - set(field_names()) - set(options))
     if unknown:
-        import difflib
-
         also = f" nor an option ({', '.join(options)})" if options else ""
-        close = difflib.get_close_matches(unknown[0], [*field_names(), *options], n=3, cutoff=0.6)
-        hint = f"; did you mean {' or '.join(close)}?" if close else ""
+        hint = suggest.hint(unknown[0], [*field_names(), *options])
         raise UnknownFieldError(
             f"{unknown[0]}: not a Config field{also}{hint} (fields are {field_names()})"
         )
@@ -673,8 +674,10 @@ def stack_hyperparams(configs: Sequence[Config]) -> HyperParams:
     return jax.tree.map(lambda *xs: jnp.stack(xs), *[c.hyperparams() for c in configs])
 
 
-def _fail(name: str, allowed: str, value: Any) -> None:
-    raise ValueError(f"{name}: must be {allowed} (got {value!r})")
+def _fail(name: str, allowed: str, value: Any, known: Sequence = ()) -> None:
+    """ValueError naming the field, what it allows and the value; a string near one of
+    `known` gets a did-you-mean."""
+    raise ValueError(f"{name}: must be {allowed} (got {value!r}){suggest.hint(value, known)}")
 
 
 def _is_int(value: Any) -> bool:
@@ -708,7 +711,8 @@ def _validate(config: Config) -> None:
     """Each field against its declared `allowed`, then the checks across fields."""
     if Registered().problem(config.env):
         raise ValueError(
-            f"env: must be {Registered()} (got {config.env!r}); an env of your own or "
+            f"env: must be {Registered()} (got {config.env!r})"
+            f"{suggest.hint(config.env, envs_names())}; an env of your own or "
             "one wrapped with rcpo_jax.envs.from_brax / from_playground / from_gymnax: "
             "register it first with rcpo_jax.envs.register(name, env) (on the command line: "
             "--import the file that does), also before loading a policy saved with it"
@@ -722,7 +726,7 @@ def _validate(config: Config) -> None:
             continue
         problem = allowed.problem(getattr(config, field.name))
         if problem:
-            _fail(field.name, problem, getattr(config, field.name))
+            _fail(field.name, problem, getattr(config, field.name), getattr(allowed, "values", ()))
     if config.batch_size % config.num_minibatches:
         raise ValueError(
             f"num_minibatches: must divide num_envs * num_steps = {config.batch_size} "

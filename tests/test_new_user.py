@@ -252,3 +252,47 @@ def test_render_without_an_opengl_context_says_so_before_the_episode(tmp_path):
                          capture_output=True, text=True, timeout=100)  # fmt: skip
     assert "could not open an OpenGL context" in out.stdout, out.stdout + out.stderr[-2000:]
     assert "set MUJOCO_GL=egl" in out.stdout and not (tmp_path / "x.gif").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, hint",
+    [
+        (["--algo", "ppolag"], "invalid choice: 'ppolag'; did you mean PPOLag? (choose from"),
+        (["--algo", "FOCOPZ"], "did you mean FOCOPS?"),
+        (["--preset", "cartpole_seed"], "did you mean cartpole-seed?"),
+        (["--env", "HalfCheetah"], "(got 'HalfCheetah'); did you mean halfcheetah?"),
+        (["--policy-update", "PPO"], "policy_update: must be one of"),
+        (["--activation", "Tanh"], "(got 'Tanh'); did you mean tanh?"),
+    ],
+)
+def test_a_name_spelled_nearly_right_gets_the_name_meant(argv, hint, capsys):
+    with pytest.raises(SystemExit):
+        main(["train", *argv])
+    err = capsys.readouterr().err
+    assert hint in err, err
+    assert err.count("error:") == 1
+
+
+def test_the_python_api_names_the_name_meant_too():
+    with pytest.raises(ValueError, match=r"\(got 'HalfCheetah'\); did you mean halfcheetah\?"):
+        Config(env="HalfCheetah")
+    with pytest.raises(ValueError, match=r"did you mean cartpole-seed\?"):
+        Config.preset("cartpole_seed")
+    with pytest.raises(KeyError, match=r"did you mean PPOLag\?"):
+        rcpo_jax.ALGORITHMS["ppo_lag"]
+    with pytest.raises(ValueError, match=r"did you mean halfcheetah_velocity\?"):
+        rcpo_jax.envs.make("halfcheetah-velocity")
+    with pytest.raises(ValueError, match=r"\(got 'pong'\); an env of your own"):
+        Config(env="pong")  # nothing near: no guess
+
+
+def test_integer_flags_take_scientific_notation_when_it_is_a_whole_number(capsys):
+    from rcpo_jax.cli import build_parser
+
+    args = build_parser().parse_args(["train", "--total-timesteps", "1e5", "--num-envs", "1_024"])
+    assert (args.total_timesteps, args.num_envs) == (100_000, 1024)
+    assert isinstance(args.total_timesteps, int)
+    for text in ("2.5e0", "1e-3", "eight"):
+        with pytest.raises(SystemExit):
+            main(["train", "--num-envs", text])
+        assert f"--num-envs: invalid integer value: '{text}'" in capsys.readouterr().err

@@ -306,7 +306,7 @@ def bad_inputs(r):
         (["train", "--constraint-estimate", "max"], 2, "constraint_estimate: must be one of"),
         (["train", "--seed", "-1"], 2, "seed: must be an integer"),
         (["train", "--preset", "nope"], 2, "--preset: invalid choice"),
-        (["train", "--num-envs", "eight"], 2, "--num-envs: invalid int value"),
+        (["train", "--num-envs", "eight"], 2, "--num-envs: invalid integer value"),
         (["train", "--frobnicate"], 2, "unrecognized arguments: --frobnicate"),
         (["sweep", "--sweep", "num_envs=4,8"], 2, "num_envs: is a static field"),
         (["sweep", "--sweep", "seed=0,1", "--sweep", "gamma=0.9"], 2, "same length"),

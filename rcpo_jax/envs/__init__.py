@@ -7,6 +7,7 @@ import importlib
 from typing import Any
 
 from rcpo_jax.envs.base import Env, EpisodeStats, Timestep
+from rcpo_jax.suggest import hint
 
 # name -> "module:ClassName" (imported on first use, so MuJoCo is only needed for its envs),
 # or an Env class or instance registered at run time with `register`.
@@ -64,7 +65,7 @@ def env_class(name: str) -> Any:
 
 def _resolve(name: str) -> Any:
     if name not in _REGISTRY:
-        raise ValueError(f"env: must be one of {names()} (got {name!r})")
+        raise ValueError(f"env: must be one of {names()} (got {name!r}){hint(name, names())}")
     entry = _REGISTRY[name]
     if isinstance(entry, str):
         module, attr = entry.split(":")
