@@ -1,16 +1,17 @@
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-# XLA's CPU backend at optimisation level 0 (LLVM's machine-code passes off; XLA's own HLO
-# passes, fusion among them, still run): the suite is mostly compiling MJX programs (one
-# Hopper step is 2.9 MB of StableHLO, 47 s to compile at the default level), and this cut
-# test_halfcheetah.py from 181 s to 115 s, test_velocity_envs.py with test_trust_region.py
-# from 410 s to 293 s on 2 cores, every test passing alike (benchmarks/NOTES.md, item 42).
-# Tests check correctness; what users run and what benchmarks time keep XLA's default.
-# Children inherit it (isolation.child_env copies this environment).
+# XLA's CPU backend at optimisation level 1 (below its default; LLVM's passes lighter,
+# XLA's own HLO passes, fusion among them, unchanged): the suite is mostly compiling MJX
+# programs (one Hopper step is 2.9 MB of StableHLO, 47 s to compile at the default level).
+# Level 1 cut the tiny Hopper training test from 97 s to 46 s and a run-heavy gymnax test
+# from 37 s to 24 s; level 0 compiled as fast but ran 2.6x slower (benchmarks/NOTES.md,
+# item 42). Every test passes alike. Tests check correctness; what users run and what the
+# benchmarks time keep XLA's default. Children inherit it (isolation.child_env copies this
+# environment); a user's own XLA_FLAGS are kept.
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     flags = os.environ.get("XLA_FLAGS", "")
-    os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level=0".strip()
+    os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level=1".strip()
 # One persistent compilation cache per test session, for the tests' own processes (every
 # xdist worker) and their children alike: a program that several tests compile (the same env
 # step jitted anew, a child's run resumed in the test's process, the docs' examples) compiles
