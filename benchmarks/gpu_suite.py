@@ -134,7 +134,9 @@ def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
         line = tiny if toy else full
         if line is not None:
             module, *rest = shlex.split(line)
-            command = [sys.executable, "-m", f"benchmarks.{module}", *rest, "--out", out]
+            # absolute: the sections run in the project's root, not the caller's folder
+            command = [sys.executable, "-m", f"benchmarks.{module}", *rest, "--out",
+                       os.path.abspath(out)]  # fmt: skip
             # toy sections are CPU tests: any may use what is left of the budget
             chosen.append((name, command, 20, 1.0) if toy else (name, command, minimum, share))
     return chosen
@@ -163,6 +165,7 @@ def _archive(out: str) -> None:
 
 def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None = None) -> dict:
     """Run the sections that fit into `budget` seconds; returns and writes the summary."""
+    out = os.path.abspath(out)
     os.makedirs(out, exist_ok=True)
     start = time.perf_counter()
     rows = []

@@ -131,6 +131,19 @@ def test_gpu_suite_scales_the_shares_of_the_sections_asked_for(tmp_path, monkeyp
 
 
 @pytest.mark.timeout(60)
+def test_gpu_suite_gives_its_sections_the_out_folder_as_an_absolute_path(tmp_path, monkeypatch):
+    """The sections run in the project's root: `--out results` from another folder must still
+    land there, not in the root (a toy run from a scratch folder once wrote its JSONs into
+    the checkout)."""
+    from benchmarks import gpu_suite
+
+    monkeypatch.chdir(tmp_path)
+    for toy in (True, False):
+        for _, command, _, _ in gpu_suite.sections("results", toy):
+            assert command[command.index("--out") + 1] == str(tmp_path / "results"), command
+
+
+@pytest.mark.timeout(60)
 def test_velocity_table_merges_a_rows_seeds_across_files(tmp_path):
     from benchmarks import velocity_table
 
