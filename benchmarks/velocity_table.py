@@ -219,7 +219,9 @@ def markdown(paths: list[str]) -> str:
             f"| {row['lambda']:.3f} | {wall} | {device} |"
         )
     anchors = omnisafe(runs[0]["config"]["env"])
-    for name in [TABLE_ROWS.get(n, n) for n in order if TABLE_ROWS.get(n, n) in anchors]:
+    # once each: the table's PID-Lag and the CPPOPID entry are both read beside CPPOPID
+    named = dict.fromkeys(TABLE_ROWS.get(n, n) for n in order)
+    for name in [n for n in named if n in anchors]:
         reward, reward_std, cost, cost_std = anchors[name]
         lines.append(
             f"| OmniSafe {name} | (Table 2) | 10,000,000 | | | {reward:,.0f} ± {reward_std:,.0f} "

@@ -189,6 +189,34 @@ def test_velocity_table_merges_a_rows_seeds_across_files(tmp_path):
 
 
 @pytest.mark.timeout(60)
+def test_velocity_table_markdown_lists_each_omnisafe_row_once(tmp_path):
+    """PID-Lag (the table's) and CPPOPID (the ALGORITHMS entry) are both read beside
+    OmniSafe's CPPOPID: its line comes once."""
+    from benchmarks import velocity_table
+
+    paths = []
+    for row, sweep in (("PID-Lag", "cost_critic"), ("CPPOPID", "CPPOPID")):
+        members = [{"row": row, "seed": 0, "lambda": 1.0, "sweep": sweep,
+                    "mjx": {"return_mean": 100.0, "cost_mean": 0.0},
+                    "mujoco": {"return_mean": 101.0, "cost_mean": 0.0}}]  # fmt: skip
+        data = {
+            "config": {"seed": 0, "env": "swimmer_velocity", "cost_limit": 0.025},
+            "steps_per_member": 1000,
+            "device": {"platform": "cpu", "device_kind": "cpu"},
+            "rows": velocity_table.summarize(members, [row]),
+            "members": members,
+            "timing": [{"sweep": sweep, "wall_s": 60.0, "compile_s": 3.0}],
+        }
+        paths.append(str(tmp_path / f"{row}.json"))
+        with open(paths[-1], "w") as f:
+            json.dump(data, f)
+    lines = velocity_table.markdown(paths).splitlines()
+    assert [line.split(" | ")[0] for line in lines[2:]] == [
+        "| PID-Lag", "| CPPOPID", "| OmniSafe CPPOPID"
+    ]  # fmt: skip
+
+
+@pytest.mark.timeout(60)
 def test_velocity_table_rows_are_its_own_four_and_the_algorithm_family_one_sweep_per_program():
     import rcpo_jax
     from benchmarks import velocity_table
