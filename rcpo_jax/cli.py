@@ -196,7 +196,8 @@ def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[
         if not sep or not values:
             raise ValueError(f"{flag}: expected NAME=V1,V2,... (got {spec!r})")
         if not hasattr(config, name):
-            raise ValueError(f"{name}: not a Config field (in {flag} {spec!r})")
+            near = suggest.hint(name, [f.name for f in dataclasses.fields(Config)])
+            raise ValueError(f"{name}: not a Config field (in {flag} {spec!r}){near}")
         if name in axes:
             raise ValueError(f"{name}: given twice (in {flag} {spec!r})")
         cast = field_type(name)

@@ -296,3 +296,11 @@ def test_integer_flags_take_scientific_notation_when_it_is_a_whole_number(capsys
         with pytest.raises(SystemExit):
             main(["train", "--num-envs", text])
         assert f"--num-envs: invalid integer value: '{text}'" in capsys.readouterr().err
+
+
+def test_a_sweep_axis_spelled_nearly_right_gets_the_field_meant(capsys):
+    with pytest.raises(SystemExit):
+        main(["sweep", "--grid", "lagrnge_init=0,1"])
+    err = capsys.readouterr().err
+    assert "lagrnge_init: not a Config field (in --grid 'lagrnge_init=0,1'); did you mean" in err
+    assert "lagrange_init" in err.split("did you mean")[1]
