@@ -165,7 +165,6 @@ def _archive(out: str) -> None:
 
 def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None = None) -> dict:
     """Run the sections that fit into `budget` seconds; returns and writes the summary."""
-    out = os.path.abspath(out)
     os.makedirs(out, exist_ok=True)
     start = time.perf_counter()
     rows = []

@@ -23,6 +23,7 @@ from rcpo_jax.algorithms import ALGORITHMS
 from rcpo_jax.config import (
     Config,
     field_help,
+    field_names,
     field_type,
     per_constraint_field_names,
     static_field_names,
@@ -196,7 +197,7 @@ def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[
         if not sep or not values:
             raise ValueError(f"{flag}: expected NAME=V1,V2,... (got {spec!r})")
         if not hasattr(config, name):
-            near = suggest.hint(name, [f.name for f in dataclasses.fields(Config)])
+            near = suggest.hint(name, field_names())
             raise ValueError(f"{name}: not a Config field (in {flag} {spec!r}){near}")
         if name in axes:
             raise ValueError(f"{name}: given twice (in {flag} {spec!r})")
