@@ -4,11 +4,13 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # XLA's CPU backend at optimisation level 1 (below its default; LLVM's passes lighter,
 # XLA's own HLO passes, fusion among them, unchanged): the suite is mostly compiling MJX
 # programs (one Hopper step is 2.9 MB of StableHLO, 47 s to compile at the default level).
-# Level 1 cut the tiny Hopper training test from 97 s to 46 s and a run-heavy gymnax test
-# from 37 s to 24 s; level 0 compiled as fast but ran 2.6x slower (benchmarks/NOTES.md,
-# item 42). Every test passes alike. Tests check correctness; what users run and what the
-# benchmarks time keep XLA's default. Children inherit it (isolation.child_env copies this
-# environment); a user's own XLA_FLAGS are kept.
+# At level 1 the tiny Hopper training test took 46 s (97 s alone at the default) and a
+# run-heavy gymnax test 24 s (37 s at level 2), the two side by side; level 0 compiled as
+# fast but ran that gymnax test 2.6x slower; the whole suite took 991 s of pytest against
+# 1,084 s at the default (benchmarks/NOTES.md, item 42). Every test passes alike. Tests
+# check correctness; what users run and what the benchmarks time keep XLA's default.
+# Children inherit it (isolation.child_env copies this environment); a user's own XLA_FLAGS
+# are kept.
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     flags = os.environ.get("XLA_FLAGS", "")
     os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level=1".strip()
