@@ -28,6 +28,7 @@ from rcpo_jax.config import (
     per_constraint_field_names,
     static_field_names,
 )
+from rcpo_jax.lambda_profile import last_tenth_mean
 
 
 def per_constraint_value(text: str) -> float | tuple[float, ...]:
@@ -53,8 +54,11 @@ def whole_number(text: str) -> int:
 whole_number.__name__ = "integer"
 
 
-def add_config_flags(parser: argparse.ArgumentParser) -> None:
-    """One flag per Config field (default: the preset's or Config's value)."""
+def add_config_flags(
+    parser: argparse.ArgumentParser, defaults: tuple[Config, str] | None = None
+) -> None:
+    """One flag per Config field; its help shows the value of `defaults` (a Config and what it
+    is: a preset's, for `--preset NAME --help`), by default Config's own."""
     parser.add_argument(
         "--preset",
         default=None,
@@ -71,13 +75,15 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
         help="an algorithm by OmniSafe's name, its fields applied over the preset (flags given "
         f"beside it win): one of {', '.join(ALGORITHMS)}",
     )
-    group = parser.add_argument_group("config fields (static fields shape the program)")
-    defaults = Config()
+    base, source = defaults or (Config(), "Config's own")
+    group = parser.add_argument_group(
+        f"config fields (static fields shape the program; defaults shown: {source})"
+    )
     help_text = field_help()
     for field in dataclasses.fields(Config):
         flag = "--" + field.name.replace("_", "-")
         kind = "static" if field.name in static_field_names() else "traced"
-        text = f"[{kind}] {help_text[field.name]} (default: {getattr(defaults, field.name)})"
+        text = f"[{kind}] {help_text[field.name]} (default: {getattr(base, field.name)})"
         if field.name == "env":
             text += f"; registered: {', '.join(envs.names())}"
         ftype = field_type(field.name)
@@ -112,8 +118,8 @@ def config_from_args(
     (HalfCheetah's large-batch settings, not CartPole's defaults), and says so on stderr.
     `saved` (from `saved_run`) is the base instead when no `--preset` is given. What else it
     notes (the fields `--algo` set, a lambda fixed at 0 by Config's defaults) goes to stderr
-    once the config is valid, or into `notes` when given (`train` prints them after the run,
-    so that a refused command still prints one error line).
+    once the config is valid, or into `notes` when given (`train` prints them once its options
+    are checked, just before the run, so that a refused command still prints one error line).
     """
     preset = args.preset
     said, notes = notes is None, [] if notes is None else notes  # an error stays one line
@@ -240,8 +246,18 @@ def _fmt(value: Any, spec: str) -> str:
     return "/".join("-" if not np.isfinite(v) else format(v, spec).strip() for v in values)
 
 
+def limit_verdict(c: Any, limit: Any) -> str:
+    """'met' where every constraint's C is within its limit, 'over' where one is not, '-'
+    where there is no estimate or no limit (an infinite one)."""
+    c, limit = np.broadcast_arrays(np.ravel(np.asarray(c, np.float64)), np.ravel(limit))
+    if not np.isfinite(c).all() or not np.isfinite(limit.astype(np.float64)).all():
+        return "-"
+    return "met" if (c <= limit).all() else "over"
+
+
 def summary(result) -> str:
-    """Final return, cost and multiplier per member, and the speed of what was trained."""
+    """Final return, cost and multiplier per member, the constraint estimate C over the last
+    10% of updates against the limit ("met" / "over"), and the speed of what was trained."""
     m = result.metrics
     if not result.is_sweep:
         m = {k: v[None] for k, v in m.items()}
@@ -249,15 +265,21 @@ def summary(result) -> str:
         ", ".join(f"{k}={v[i]}" for k, v in result.axes.items()) if result.is_sweep else "run"
         for i in range(result.num_members)
     ]
+    config = result.config
     width = max(40, *(len(label) + 1 for label in labels))
-    lines = [f"{'member (final values)':<{width}} {'return':>10} {'cost/step':>10} {'lambda':>10}"]
+    tail_c = last_tenth_mean(m["constraint"])  # what the multiplier compares with the limit
+    lines = [
+        f"{'member (final values)':<{width}} {'return':>10} {'cost/step':>10} {'lambda':>10} "
+        f"{'C last 10%':>12} {'limit':>10}"
+    ]
     for i, label in enumerate(labels):
+        limit = (result.axes or {}).get("cost_limit", [config.effective_cost_limit] * (i + 1))[i]
         lines.append(
             f"{label:<{width}} {_fmt(m['episode_return'][i, -1], '10.2f'):>10} "
             f"{_fmt(m['episode_cost'][i, -1], '10.4f'):>10} "
-            f"{_fmt(m['lagrange_multiplier'][i, -1], '10.4g'):>10}"
+            f"{_fmt(m['lagrange_multiplier'][i, -1], '10.4g'):>10} "
+            f"{_fmt(tail_c[i], '12.4g'):>12} {limit_verdict(tail_c[i], limit):>10}"
         )
-    config = result.config
     if not np.isfinite(m["episode_return"][:, -1]).all():
         env = make_env(config)
         lines.append(
@@ -305,8 +327,8 @@ def _axis_spec(name: str, values: list) -> str:
     return f"{name}={','.join(one(v) for v in values)}"
 
 
-def _add_run_flags(p: argparse.ArgumentParser, sweep: bool) -> None:
-    add_config_flags(p)
+def _add_run_flags(p: argparse.ArgumentParser, sweep: bool, defaults=None) -> None:
+    add_config_flags(p, defaults)
     g = p.add_argument_group("running")
     g.add_argument("--quiet", action="store_true", help="no progress output")
     g.add_argument("--bar", action="store_true", help="a tqdm progress bar instead of the table")
@@ -374,8 +396,11 @@ class _Parser(argparse.ArgumentParser):
     """argparse with the one error style of this CLI."""
 
     def error(self, message: str):
+        switch = re.match(r"argument (--[\w-]+)/(--no-[\w-]+): ignored explicit argument", message)
         choice = re.match(r"(.*invalid choice: '(.*)') (\(choose from (.*)\))$", message)
-        if choice:  # `--algo ppolag`: the choice spelled nearly so
+        if switch:  # `--anneal-lr=false`: a switch takes no value
+            message = f"{message}: {_switch_advice(*switch.groups())}"
+        elif choice:  # `--algo ppolag`: the choice spelled nearly so
             head, value, tail, known = choice.groups()
             near = suggest.hint(value, re.findall(r"'([^']*)'", known))
             message = f"{head}{near} {tail}"
@@ -438,18 +463,56 @@ def nearest_flags(flag: str, known: list[str]) -> list[str]:
     return ["--" + n for n in found]
 
 
-def _unrecognized(parser: argparse.ArgumentParser, command: str, unknown: list[str]) -> str:
-    """What `unknown` arguments of `command` are, with the nearest known flags."""
+_TRUTH_WORDS = ("true", "false", "yes", "no", "on", "off", "1", "0")
+
+
+def _switch_advice(on: str, off: str) -> str:
+    return f"{on} is a switch and takes no value: write {on} for true, {off} for false"
+
+
+def _unrecognized(
+    parser: argparse.ArgumentParser, command: str, unknown: list[str], argv: list[str] = ()
+) -> str:
+    """What `unknown` arguments of `command` are, with the nearest known flags (and, for a
+    value given to a switch, `--anneal-lr false`, how to write it)."""
     sub = parser.commands[command]
     known = [o for a in sub._actions for o in a.option_strings if o.startswith("--")]
     text = f"unrecognized arguments: {' '.join(unknown)}"
+    switches = {
+        o: a.option_strings
+        for a in sub._actions
+        if isinstance(a, argparse.BooleanOptionalAction)
+        for o in a.option_strings
+    }
+    for flag, value in zip(argv, argv[1:], strict=False):
+        if flag in switches and value.lower() in _TRUTH_WORDS and value in unknown:
+            return f"{text}; {_switch_advice(*switches[flag])} (see {sub.prog} --help)"
     near = [m for flag in unknown if flag.startswith("--") for m in nearest_flags(flag, known)]
     if near:
         text += f"; did you mean {' / '.join(dict.fromkeys(near))}?"
     return f"{text} (see {sub.prog} --help)"
 
 
-def build_parser() -> argparse.ArgumentParser:
+def help_defaults(argv: list[str]) -> tuple[Config, str] | None:
+    """For `--help` beside `--preset NAME` (or `--env NAME`, which starts from that env's
+    preset): that preset's Config, so the help shows the values the run would start from."""
+    if "-h" not in argv and "--help" not in argv:
+        return None
+    given = {}
+    for i, arg in enumerate(argv):
+        for flag in ("--preset", "--env"):
+            if arg == flag and i + 1 < len(argv):
+                given[flag] = argv[i + 1]
+            elif arg.startswith(flag + "="):
+                given[flag] = arg.split("=", 1)[1]
+    preset = given.get("--preset") or presets.ENV_DEFAULTS.get(given.get("--env", ""))
+    if preset not in presets.PRESETS:
+        return None  # argparse names a mistyped preset; Config's own values shown meanwhile
+    return Config.preset(preset), f"preset {preset}"
+
+
+def build_parser(defaults: tuple[Config, str] | None = None) -> argparse.ArgumentParser:
+    """The command line; `defaults` (see `help_defaults`) is what its help shows as defaults."""
     parser = _Parser(
         prog="python -m rcpo_jax",
         description="RCPO-PPO in JAX: train, sweep, eval, plot, render.",
@@ -462,14 +525,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     parser.commands = sub.choices  # name -> its parser (for the unrecognized-flag hint)
-    _add_run_flags(sub.add_parser("train", help="train one agent"), sweep=False)
-    _add_run_flags(sub.add_parser("sweep", help="train a vmapped sweep"), sweep=True)
+    _add_run_flags(sub.add_parser("train", help="train one agent"), False, defaults)
+    _add_run_flags(sub.add_parser("sweep", help="train a vmapped sweep"), True, defaults)
     about = (
         "the lambda profile: every fixed lambda and the config's learned multiplier, --seeds "
         "seeds each, one sweep, evaluated; plots return against cost with the limit marked"
     )
     p = sub.add_parser("profile", help=about, description=about)
-    add_config_flags(p)
+    add_config_flags(p, defaults)
     p.add_argument(
         "--lambdas", default="0,0.01,0.1,1,10", help="fixed lambdas, comma-separated (%(default)s)"
     )
@@ -547,13 +610,15 @@ def _train(args) -> int:
         eval_every=args.eval_every,
         eval_episodes=args.eval_episodes,
     )
+    runner.RunOptions(**options).validate(config.num_updates)  # a refusal stays one line
+    make_env(config)  # a missing extra too
+    for note in notes:  # what --algo set, before the run, where the user reads it first
+        print(note, file=sys.stderr)
     if axes is None:
         result = runner.train(config, **options)
     else:
         result = runner.sweep(config, **options, **axes)
     print(summary(result))
-    for note in notes:
-        print(note, file=sys.stderr)
     if not args.run_dir and not args.save:
         print(
             "note: the trained policy was not kept; pass --save DIR or --run-dir DIR to keep it",
@@ -726,10 +791,10 @@ def main(argv: list[str] | None = None) -> int:
     args = None
     try:
         argv = _import_user_code(argv)
-        parser = build_parser()
+        parser = build_parser(help_defaults(argv))
         args, unknown = parser.parse_known_args(argv)
         if unknown:
-            raise UsageError(_unrecognized(parser, args.command, unknown))
+            raise UsageError(_unrecognized(parser, args.command, unknown, argv))
         with warnings.catch_warnings():
             if not debug:
                 warnings.showwarning = _show_warning

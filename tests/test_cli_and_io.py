@@ -271,3 +271,46 @@ def test_plot_of_a_run_shorter_than_an_episode_shows_the_rollouts(
     rcpo_jax.plot(short, "rollouts.png")
     assert titles["episodes.png"][:2] == ["episode return", "per-step cost (episodes)"]
     assert titles["rollouts.png"][:2] == ["per-step reward (rollouts)", "per-step cost (rollouts)"]
+
+
+def test_summary_says_whether_each_member_met_its_limit(tiny_sweep):
+    from rcpo_jax.cli import limit_verdict, summary
+
+    assert limit_verdict(0.2, 0.25) == "met" and limit_verdict(0.3, 0.25) == "over"
+    assert limit_verdict([0.2, 0.3], (0.25, 0.5)) == "met"  # one per constraint
+    assert limit_verdict([0.2, 0.6], (0.25, 0.5)) == "over"
+    assert limit_verdict(np.nan, 0.25) == "-" and limit_verdict(0.2, float("inf")) == "-"
+    head, *rows = summary(tiny_sweep).splitlines()[:3]
+    assert head.split()[-5:] == ["lambda", "C", "last", "10%", "limit"]
+    constraint = np.asarray(tiny_sweep.metrics["constraint"], np.float64)
+    limit = tiny_sweep.config.effective_cost_limit
+    for row, c in zip(rows, constraint, strict=True):
+        tail = c[-max(1, len(c) // 10) :]  # the last 10% of updates, NaN skipped
+        mean = np.nanmean(tail) if np.isfinite(tail).any() else np.nan
+        expected = "-" if np.isnan(mean) else ("met" if mean <= limit else "over")
+        assert row.split()[-1] == expected, row
+
+
+def test_cli_help_shows_the_presets_defaults_and_switches_refuse_values(capsys):
+    for argv in (
+        ["train", "--preset", "halfcheetah-fast", "--help"],
+        ["sweep", "--env=halfcheetah", "-h"],
+    ):
+        with pytest.raises(SystemExit):
+            main(argv)
+        text = " ".join(capsys.readouterr().out.split())
+        assert "defaults shown: preset halfcheetah-fast" in text
+        num_envs = Config.preset("halfcheetah-fast").num_envs
+        flag = "--num-envs NUM_ENVS [static] parallel environments per member;"
+        assert f"{flag} allowed: a positive integer (default: {num_envs})" in text
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    assert "defaults shown: Config's own" in capsys.readouterr().out
+    advice = (
+        "--anneal-lr is a switch and takes no value: write --anneal-lr for true, "
+        "--no-anneal-lr for false"
+    )
+    for argv in (["train", "--anneal-lr", "false"], ["train", "--anneal-lr=False"]):
+        with pytest.raises(SystemExit):
+            main(argv)
+        assert advice in capsys.readouterr().err
