@@ -280,6 +280,56 @@ def figure(paths: list[str], path: str, overwrite: bool = False) -> str:
     return path
 
 
+UNCONSTRAINED = ("PPO", "TRPO")  # rows without a limit: left out of the learning curves
+
+
+def row_curves(members: list[dict]) -> dict[str, np.ndarray]:
+    """A row's learning curve: each point the mean over its seeds (`curve` in the members)."""
+    keys = ("timesteps", "reward", "cost")
+    return {k: np.mean([m["curve"][k] for m in members], axis=0) for k in keys}
+
+
+def curves(paths: list[str], path: str, overwrite: bool = False) -> str:
+    """The constrained rows' learning curves, one row of two panels per env of `paths`: the
+    training rollouts' reward and cost per step against env steps (cost x 1000, a 1000-step
+    episode's scale, with the limit dashed), each row's mean over its seeds. `path` must be
+    new unless `overwrite`; returns it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rcpo_jax.paths import check_new_path, prepare_new_path
+
+    check_new_path("--curves", path, overwrite=overwrite)
+    by_env: dict[str, list[dict]] = {}
+    for data in _load(paths):
+        by_env.setdefault(data["config"]["env"], []).append(data)
+    fig, axes = plt.subplots(len(by_env), 2, figsize=(11, 3.8 * len(by_env)), squeeze=False)
+    for (ax_r, ax_c), (env, runs) in zip(axes, by_env.items(), strict=True):
+        limit = 1000 * float(runs[0]["config"]["cost_limit"])
+        for i, (name, row, found) in enumerate(merged(runs)):
+            members = [m for d in found for m in d["members"] if m["row"] == name]
+            if name in UNCONSTRAINED or not all("curve" in m for m in members):
+                continue
+            c = row_curves(members)
+            style = dict(color=plt.cm.tab20(i % 20), lw=1.2, label=f"{name} ({row['seeds']})")
+            ax_r.plot(c["timesteps"], c["reward"], **style)
+            ax_c.plot(c["timesteps"], 1000 * c["cost"], **style)
+        ax_c.axhline(limit, ls="--", color="k", lw=1, label=f"limit {limit:g}")
+        ax_c.set_yscale("symlog", linthresh=50)
+        ax_r.set_title(f"{env}: training rollouts' reward per step", fontsize=9)
+        ax_c.set_title(f"{env}: training rollouts' cost per 1000 steps", fontsize=9)
+        for ax in (ax_r, ax_c):
+            ax.set_xlabel("env steps per member")
+        ax_c.legend(fontsize=6, loc="upper right", ncol=2)
+    fig.tight_layout()
+    prepare_new_path("--curves", path, overwrite=overwrite)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument(
@@ -328,7 +378,15 @@ def parser() -> argparse.ArgumentParser:
         metavar="PNG",
         help="with --markdown: also draw return against cost, one panel per env",
     )
-    p.add_argument("--overwrite", action="store_true", help="--figure may replace its file")
+    p.add_argument(
+        "--curves",
+        default=None,
+        metavar="PNG",
+        help="with --markdown: also draw the constrained rows' learning curves, per env",
+    )
+    p.add_argument(
+        "--overwrite", action="store_true", help="--figure / --curves may replace its file"
+    )
     p.add_argument("--markdown", nargs="+", default=None, metavar="JSON",
                         help="print the README's table from these results and exit")  # fmt: skip
     return p
@@ -360,15 +418,24 @@ def prepare(args: argparse.Namespace) -> tuple[rcpo_jax.Config, dict]:
 
 def main() -> None:
     args = parser().parse_args()
-    if args.figure and not args.markdown:
-        raise SystemExit("--figure: needs the JSONs of --markdown")
+    for flag, value in (("--figure", args.figure), ("--curves", args.curves)):
+        if value and not args.markdown:
+            raise SystemExit(f"{flag}: needs the JSONs of --markdown")
     if args.markdown:
-        print(markdown(args.markdown))
-        if args.figure:
-            try:
-                print(f"wrote {figure(args.markdown, args.figure, args.overwrite)}")
-            except OSError as e:  # an existing file, a folder in the way: one line
+        from rcpo_jax.paths import check_new_path
+
+        for flag, value in (("--figure", args.figure), ("--curves", args.curves)):
+            try:  # both paths before either figure is drawn
+                value and check_new_path(flag, value, overwrite=args.overwrite)
+            except OSError as e:
                 raise SystemExit(str(e)) from None
+        print(markdown(args.markdown))
+        for draw, value in ((figure, args.figure), (curves, args.curves)):
+            if value:
+                try:
+                    print(f"wrote {draw(args.markdown, value, args.overwrite)}")
+                except OSError as e:  # an existing file, a folder in the way: one line
+                    raise SystemExit(str(e)) from None
         return
     config, table_rows = prepare(args)
 

@@ -189,6 +189,34 @@ def test_velocity_table_merges_a_rows_seeds_across_files(tmp_path):
 
 
 @pytest.mark.timeout(60)
+def test_velocity_table_curves_average_each_rows_seeds(tmp_path):
+    from benchmarks import velocity_table
+
+    def member(row, seed, cost):
+        curve = {"timesteps": [10.0, 20.0], "reward": [0.1 * seed, 0.2], "cost": cost}
+        return {"row": row, "seed": seed, "lambda": 0.1, "curve": curve,
+                "mjx": {"return_mean": 1.0, "cost_mean": 2.0}, "mujoco": {}}  # fmt: skip
+
+    members = [member("PPOLag", 0, [0.05, 0.01]), member("PPOLag", 1, [0.03, 0.03]),
+               member("PPO", 0, [0.9, 0.9])]  # fmt: skip
+    c = velocity_table.row_curves(members[:2])
+    np.testing.assert_allclose(c["cost"], [0.04, 0.02])
+    np.testing.assert_allclose(c["reward"], [0.05, 0.2])
+    data = {
+        "config": {"seed": 0, "env": "swimmer_velocity", "cost_limit": 0.025},
+        "steps_per_member": 20, "device": {"platform": "cpu", "device_kind": "cpu"},
+        "rows": velocity_table.summarize(members, ["PPOLag", "PPO"]), "members": members,
+        "timing": [],
+    }  # fmt: skip
+    path = tmp_path / "run.json"
+    path.write_text(json.dumps(data))
+    png = str(tmp_path / "curves.png")
+    assert velocity_table.curves([str(path)], png) == png and os.path.getsize(png) > 10_000
+    with pytest.raises(FileExistsError, match="nothing is overwritten"):
+        velocity_table.curves([str(path)], png)
+
+
+@pytest.mark.timeout(60)
 def test_velocity_table_markdown_lists_each_omnisafe_row_once(tmp_path):
     """PID-Lag (the table's) and CPPOPID (the ALGORITHMS entry) are both read beside
     OmniSafe's CPPOPID: its line comes once."""
