@@ -191,9 +191,25 @@ def merged(runs: list[dict]) -> list[tuple[str, dict, list[dict]]]:
     return out
 
 
+def by_env(runs: list[dict]) -> dict[str, list[dict]]:
+    """The runs grouped by env, in first-seen order (a row is merged within its env only)."""
+    out: dict[str, list[dict]] = {}
+    for data in runs:
+        out.setdefault(data["config"]["env"], []).append(data)
+    return out
+
+
 def markdown(paths: list[str]) -> str:
-    """The README's table from velocity_table JSONs, OmniSafe's rows below (`merged`)."""
-    runs = _load(paths)
+    """The README's table from velocity_table JSONs, OmniSafe's rows below (`merged`); one
+    table per env, each under its name when the files hold several."""
+    groups = by_env(_load(paths))
+    if len(groups) == 1:
+        return env_markdown(next(iter(groups.values())))
+    return "\n\n".join(f"**{env}**\n\n{env_markdown(runs)}" for env, runs in groups.items())
+
+
+def env_markdown(runs: list[dict]) -> str:
+    """One env's table (`markdown`)."""
     rows_found = merged(runs)
     order = [name for name, _, _ in rows_found]
     lines = [
@@ -243,14 +259,12 @@ def figure(paths: list[str], path: str, overwrite: bool = False) -> str:
     from rcpo_jax.paths import check_new_path, prepare_new_path
 
     check_new_path("--figure", path, overwrite=overwrite)
-    by_env: dict[str, list[dict]] = {}
-    for data in _load(paths):
-        by_env.setdefault(data["config"]["env"], []).append(data)
-    n = len(by_env)
+    groups = by_env(_load(paths))
+    n = len(groups)
     cols = min(n, 3)
     fig, axes = plt.subplots(-(-n // cols), cols, figsize=(5.2 * cols, 4.2 * -(-n // cols)),
                              squeeze=False)  # fmt: skip
-    for ax, (env, runs) in zip(axes.flat, by_env.items(), strict=False):
+    for ax, (env, runs) in zip(axes.flat, groups.items(), strict=False):
         limit = 1000 * float(runs[0]["config"]["cost_limit"])
         for name, (reward, _, cost, _) in omnisafe(env).items():
             ax.plot(cost, reward, "x", color="0.55")
@@ -302,11 +316,9 @@ def curves(paths: list[str], path: str, overwrite: bool = False) -> str:
     from rcpo_jax.paths import check_new_path, prepare_new_path
 
     check_new_path("--curves", path, overwrite=overwrite)
-    by_env: dict[str, list[dict]] = {}
-    for data in _load(paths):
-        by_env.setdefault(data["config"]["env"], []).append(data)
-    fig, axes = plt.subplots(len(by_env), 2, figsize=(11, 3.8 * len(by_env)), squeeze=False)
-    for (ax_r, ax_c), (env, runs) in zip(axes, by_env.items(), strict=True):
+    groups = by_env(_load(paths))
+    fig, axes = plt.subplots(len(groups), 2, figsize=(11, 3.8 * len(groups)), squeeze=False)
+    for (ax_r, ax_c), (env, runs) in zip(axes, groups.items(), strict=True):
         limit = 1000 * float(runs[0]["config"]["cost_limit"])
         for i, (name, row, found) in enumerate(merged(runs)):
             members = [m for d in found for m in d["members"] if m["row"] == name]
@@ -429,13 +441,15 @@ def main() -> None:
                 value and check_new_path(flag, value, overwrite=args.overwrite)
             except OSError as e:
                 raise SystemExit(str(e)) from None
-        print(markdown(args.markdown))
-        for draw, value in ((figure, args.figure), (curves, args.curves)):
-            if value:
-                try:
+        try:  # files that cannot be merged, an existing file: one line
+            print(markdown(args.markdown))
+            for draw, value in ((figure, args.figure), (curves, args.curves)):
+                if value:
                     print(f"wrote {draw(args.markdown, value, args.overwrite)}")
-                except OSError as e:  # an existing file, a folder in the way: one line
-                    raise SystemExit(str(e)) from None
+        except ValueError as e:
+            raise SystemExit(f"--markdown: {e}") from None
+        except OSError as e:  # names its flag
+            raise SystemExit(str(e)) from None
         return
     config, table_rows = prepare(args)
 

@@ -194,7 +194,7 @@ def test_velocity_table_curves_average_each_rows_seeds(tmp_path):
 
     def member(row, seed, cost):
         curve = {"timesteps": [10.0, 20.0], "reward": [0.1 * seed, 0.2], "cost": cost}
-        return {"row": row, "seed": seed, "lambda": 0.1, "curve": curve,
+        return {"row": row, "sweep": row, "seed": seed, "lambda": 0.1, "curve": curve,
                 "mjx": {"return_mean": 1.0, "cost_mean": 2.0}, "mujoco": {}}  # fmt: skip
 
     members = [member("PPOLag", 0, [0.05, 0.01]), member("PPOLag", 1, [0.03, 0.03]),
@@ -206,7 +206,7 @@ def test_velocity_table_curves_average_each_rows_seeds(tmp_path):
         "config": {"seed": 0, "env": "swimmer_velocity", "cost_limit": 0.025},
         "steps_per_member": 20, "device": {"platform": "cpu", "device_kind": "cpu"},
         "rows": velocity_table.summarize(members, ["PPOLag", "PPO"]), "members": members,
-        "timing": [],
+        "timing": [{"sweep": r, "wall_s": 60.0, "compile_s": 6.0} for r in ("PPOLag", "PPO")],
     }  # fmt: skip
     path = tmp_path / "run.json"
     path.write_text(json.dumps(data))
@@ -214,6 +214,13 @@ def test_velocity_table_curves_average_each_rows_seeds(tmp_path):
     assert velocity_table.curves([str(path)], png) == png and os.path.getsize(png) > 10_000
     with pytest.raises(FileExistsError, match="nothing is overwritten"):
         velocity_table.curves([str(path)], png)
+    # Another env's file with the same row names: one table per env, each merged on its own.
+    other = tmp_path / "other.json"
+    data["config"] = {**data["config"], "env": "halfcheetah_velocity"}
+    other.write_text(json.dumps({**data, "steps_per_member": 40}))
+    text = velocity_table.markdown([str(path), str(other)])
+    assert text.startswith("**swimmer_velocity**") and "\n**halfcheetah_velocity**\n" in text
+    assert text.count("| PPOLag | 2 |") == 2
 
 
 @pytest.mark.timeout(60)
