@@ -393,7 +393,12 @@ def _add_source_flags(p: argparse.ArgumentParser) -> None:
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with the one error style of this CLI."""
+    """argparse with the one error style of this CLI, and no abbreviated flags: a misspelled
+    `--total-timestep` is refused with the nearest flag, not taken for `--total-timesteps`."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         switch = re.match(r"argument (--[\w-]+)/(--no-[\w-]+): ignored explicit argument", message)
@@ -723,6 +728,9 @@ def _dispatch(args) -> int:
         policy = _policy_from(args)
         deterministic = not args.stochastic
         stats = evaluate(policy, None, args.episodes, deterministic, args.seed, args.simulator)
+        limit = policy.config.effective_cost_limit
+        verdict = limit_verdict(stats["cost_per_step_mean"], limit)
+        stats |= {"cost_limit": limit, "within_limit": None if verdict == "-" else verdict == "met"}
         print(jsonio.dumps({"env": policy.config.env, "member": policy.member, **stats}, indent=1))
         return 0
     if args.command == "plot":

@@ -84,7 +84,7 @@ def load(path: str, member: int | None = None) -> Policy:
         if member is None or not 0 <= member < size:
             raise ValueError(
                 f"member: {path} holds a sweep of {size} members; pass member (CLI --member) "
-                f"in [0, {size})"
+                f"in [0, {size}) (got {member})"
             )
         params = jax.tree.map(lambda x: x[member], params)
         config = config.member(axes, member)

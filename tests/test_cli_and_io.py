@@ -43,6 +43,9 @@ def test_cli_train_sweep_plot_eval(tmp_path, capsys):
     assert main(["eval", "--run-dir", str(run_dir), "--member", "2", "--episodes", "3"]) == 0
     stats = json.loads(capsys.readouterr().out)
     assert stats["episodes"] == 3
+    limit = Config().effective_cost_limit
+    assert stats["cost_limit"] == limit
+    assert stats["within_limit"] is (stats["cost_per_step_mean"] <= limit)
 
 
 def test_cli_rejects_bad_input_before_compiling(tmp_path, capsys):
@@ -306,6 +309,9 @@ def test_cli_help_shows_the_presets_defaults_and_switches_refuse_values(capsys):
     with pytest.raises(SystemExit):
         main(["train", "--help"])
     assert "defaults shown: Config's own" in capsys.readouterr().out
+    with pytest.raises(SystemExit):  # no abbreviations: the nearest flag instead
+        main(["train", "--total-timestep", "8192"])
+    assert "did you mean --total-timesteps?" in capsys.readouterr().err
     advice = (
         "--anneal-lr is a switch and takes no value: write --anneal-lr for true, "
         "--no-anneal-lr for false"
