@@ -617,6 +617,9 @@ def _train(args) -> int:
     )
     runner.RunOptions(**options).validate(config.num_updates)  # a refusal stays one line
     make_env(config)  # a missing extra too
+    if args.run_dir:  # and the run directory's refusals, before the notes
+        listed = None if axes is None else {k: list(v) for k, v in axes.items()}  # as sweep's
+        rundir.check_run_dir(args.run_dir, config, listed, resume=args.resume)
     for note in notes:  # what --algo set, before the run, where the user reads it first
         print(note, file=sys.stderr)
     if axes is None:

@@ -138,6 +138,47 @@ def checkpoint_updates(path: str) -> list[int]:
     return sorted(found)
 
 
+def check_run_dir(path: str, config: Config, axes: dict | None, *, resume: bool) -> None:
+    """What `RunDir(path, config, axes, resume=resume)` would refuse, raised the same way,
+    with nothing created or written (the CLI checks before it prints anything)."""
+    _check(os.path.abspath(path), _describe(config, axes), resume)
+
+
+def _check(path: str, description: dict, resume: bool) -> tuple[bool, int | None]:
+    """RunDir's refusals for the absolute `path`; (whether it holds files already, the
+    total_timesteps a resumed run extends from, or None)."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise FileExistsError(f"run_dir: {path} exists and is not a directory")
+    check_new_path("run_dir", path, overwrite=True)  # its parents: rcpo_jax.paths
+    occupied = os.path.isdir(path) and bool(os.listdir(path))
+    if occupied and not os.path.exists(os.path.join(path, CONFIG_FILE)):
+        raise FileExistsError(
+            f"run_dir: {path} is not empty and holds no {CONFIG_FILE}: it is not a "
+            "run directory, so nothing there is touched; choose a new or empty directory"
+        )
+    if occupied and not resume:
+        raise FileExistsError(
+            f"run_dir: {path} already holds a run; pass resume=True (--resume) to "
+            "continue it, or choose a new directory (nothing is overwritten)"
+        )
+    if not occupied:
+        return False, None
+    saved = read_saved(path)
+    diffs = config_differences(saved, description)
+    if diffs and all(d.startswith("total_timesteps:") for d in diffs):
+        why = _extension(saved, description)
+        if why:
+            raise ConfigMismatchError(f"run_dir: {path}: {why}")
+        return True, saved["config"]["total_timesteps"]
+    if diffs:
+        raise ConfigMismatchError(
+            f"run_dir: {path} holds a run of another config; fields that differ: "
+            + "; ".join(diffs)
+            + " (only total_timesteps may change on resume, to extend a finished run)"
+        )
+    return True, None
+
+
 class RunDir:
     """Owns one run directory; see the module docstring for the layout."""
 
@@ -152,26 +193,11 @@ class RunDir:
     ):
         self.path = os.path.abspath(path)
         self.description = _describe(config, axes)
-        self.extended_from: int | None = None
         config_path = os.path.join(self.path, CONFIG_FILE)
-        if os.path.exists(self.path) and not os.path.isdir(self.path):
-            raise FileExistsError(f"run_dir: {self.path} exists and is not a directory")
-        check_new_path("run_dir", self.path, overwrite=True)  # its parents: rcpo_jax.paths
-        occupied = os.path.isdir(self.path) and bool(os.listdir(self.path))
-        is_run = os.path.exists(config_path)
-        if occupied and not is_run:
-            raise FileExistsError(
-                f"run_dir: {self.path} is not empty and holds no {CONFIG_FILE}: it is not a "
-                "run directory, so nothing there is touched; choose a new or empty directory"
-            )
-        if occupied and not resume:
-            raise FileExistsError(
-                f"run_dir: {self.path} already holds a run; pass resume=True (--resume) to "
-                "continue it, or choose a new directory (nothing is overwritten)"
-            )
-        if occupied:
-            self._check_saved(config_path)
-        else:
+        occupied, self.extended_from = _check(self.path, self.description, resume)
+        if self.extended_from is not None:
+            _write_json(config_path, {**self.description, "extended_from": self.extended_from})
+        if not occupied:
             os.makedirs(self.path, exist_ok=True)
             with open(config_path, "x") as f:
                 jsonio.dump(self.description, f, indent=1)
@@ -181,22 +207,6 @@ class RunDir:
             from tensorboardX import SummaryWriter
 
             self.writer = SummaryWriter(os.path.join(self.path, "tensorboard"))
-
-    def _check_saved(self, config_path: str) -> None:
-        saved = read_saved(self.path)
-        diffs = config_differences(saved, self.description)
-        if diffs and all(d.startswith("total_timesteps:") for d in diffs):
-            why = _extension(saved, self.description)
-            if why:
-                raise ConfigMismatchError(f"run_dir: {self.path}: {why}")
-            self.extended_from = saved["config"]["total_timesteps"]
-            _write_json(config_path, {**self.description, "extended_from": self.extended_from})
-        elif diffs:
-            raise ConfigMismatchError(
-                f"run_dir: {self.path} holds a run of another config; fields that differ: "
-                + "; ".join(diffs)
-                + " (only total_timesteps may change on resume, to extend a finished run)"
-            )
 
     # Checkpoints -------------------------------------------------------------------------
 

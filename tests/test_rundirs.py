@@ -502,3 +502,22 @@ def test_cli_eval_names_the_env_and_member(runs, capsys):
     assert main(["eval", "--run-dir", str(runs / "sweep"), "--member", "1", "--episodes", "1"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["env"] == "cartpole" and out["member"] == 1 and out["simulator"] == "jax"
+
+
+@pytest.mark.timeout(60)
+def test_check_run_dir_refuses_as_run_dir_would_and_creates_nothing(tmp_path):
+    from rcpo_jax import Config, rundir
+
+    config = Config(total_timesteps=1024, num_envs=8, num_steps=32)
+    new = tmp_path / "a" / "b"
+    rundir.check_run_dir(str(new), config, None, resume=False)
+    assert not (tmp_path / "a").exists()  # checked, not made
+    rundir.RunDir(str(new), config, None, resume=False)  # now it holds a run
+    with pytest.raises(FileExistsError, match="already holds a run"):
+        rundir.check_run_dir(str(new), config, None, resume=False)
+    rundir.check_run_dir(str(new), config, None, resume=True)
+    with pytest.raises(rundir.ConfigMismatchError, match="gamma"):
+        rundir.check_run_dir(str(new), config.replace(gamma=0.9), None, resume=True)
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(FileExistsError, match="not a directory"):
+        rundir.check_run_dir(str(tmp_path / "file"), config, None, resume=False)
