@@ -19,6 +19,7 @@ from rcpo_jax.envs import names as envs_names
 from rcpo_jax.envs.transforms import TRANSFORMS as ENV_TRANSFORMS
 from rcpo_jax.lagrange import ESTIMATES as CONSTRAINT_ESTIMATES
 from rcpo_jax.lagrange import OPTIMIZERS as LAGRANGE_OPTIMIZERS
+from rcpo_jax.lagrange import POLICIES as CONSTRAINT_POLICIES
 
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
 ADVANTAGES = ("penalized", "cost_critic")
@@ -197,6 +198,16 @@ class Config:
         "rollout steps. CPO's and PCPO's c = J_c - d reads the last finished episodes with "
         "'episodes', this rollout (times max_episode_steps) with 'rollout'",
         OneOf(CONSTRAINT_ESTIMATES),
+    )
+    constraint_policy: str = _static(
+        "trained",
+        "whose cost C is (for the multiplier step, and CPO's and PCPO's c): 'trained' = the "
+        "training rollouts', the sampled policy with its exploration noise (the seed's, "
+        "OmniSafe's); 'deployed' = a second set of num_envs envs stepped num_steps per update "
+        "with the deterministic policy a user deploys (the mean action, the same parameters), "
+        "read by constraint_estimate: the limit binds the deployed policy, at twice the "
+        "simulation per update (those steps are not counted in total_timesteps)",
+        OneOf(CONSTRAINT_POLICIES),
     )
     advantage: str = _static(
         "penalized",

@@ -37,6 +37,9 @@ from flax import struct
 from rcpo_jax.ppo import broadcast_mask
 
 ESTIMATES = ("episodes", "rollout")
+# Whose cost C is: the training rollouts' (the sampled policy, exploration noise included) or a
+# second set of envs stepped with the deterministic policy a user deploys (the mean action).
+POLICIES = ("trained", "deployed")
 # How the integral term follows the loss -I (C - alpha): plain projected ascent (RCPO) or Adam.
 OPTIMIZERS = ("sgd", "adam")
 _ADAM_B1, _ADAM_B2, _ADAM_EPS = 0.9, 0.999, 1e-8  # torch.optim.Adam's defaults

@@ -34,6 +34,15 @@ class LastEpisodes:
 
 
 @struct.dataclass
+class Deployed:
+    """The deterministic policy's own envs (`Config.constraint_policy='deployed'`): where C
+    is measured, stepped with the mean action of the same parameters as the training rollout."""
+
+    timestep: Timestep  # [num_envs]
+    last_episodes: LastEpisodes
+
+
+@struct.dataclass
 class TrainState:
     """Everything that changes during training; one pytree, so it checkpoints and vmaps whole."""
 
@@ -47,6 +56,7 @@ class TrainState:
     key: jax.Array
     update: jax.Array
     finite: jax.Array  # False once a loss or parameter became non-finite
+    deployed: Deployed | None = None  # None with constraint_policy='trained' (no leaves)
 
 
 @struct.dataclass
@@ -65,7 +75,8 @@ class Metrics:
         episode_length: their mean length.
         episodes_completed: how many finished in this rollout (0: the values above are
             repeated).
-        constraint: the estimate C the multiplier step used (`Config.constraint_estimate`),
+        constraint: the estimate C the multiplier step used (`Config.constraint_estimate`;
+            of the deterministic policy's own rollout with `constraint_policy='deployed'`),
             NaN where there was none.
         lagrange_multiplier: lambda after this update's step, per constraint.
         rollout_reward: the rollout's mean per-step reward.
@@ -181,7 +192,8 @@ def make_program(
     def init(hp: HyperParams) -> TrainState:
         key = jax.random.PRNGKey(hp.seed)
         key, actor_key, critic_key, env_key = jax.random.split(key, 4)
-        timestep = jax.vmap(acting.make_env(config, hp).reset)(jax.random.split(env_key, num_envs))
+        reset = jax.vmap(acting.make_env(config, hp).reset)
+        timestep = reset(jax.random.split(env_key, num_envs))
         dummy = jnp.zeros((env.observation_size,), jnp.float32)
         actor_params = actor.init(actor_key, dummy)
         if not discrete:
@@ -206,6 +218,12 @@ def make_program(
         if config.normalize_observations:
             stats = normalize.update(stats, timestep.obs)
         nan = jnp.float32(jnp.nan)
+        last_episodes = LastEpisodes(nan, jnp.full(env.cost_shape, nan), nan)
+        deployed = None
+        if config.constraint_policy == "deployed":
+            # Its own resets, derived so that every other draw stays what the default's is.
+            deploy_keys = jax.random.split(jax.random.fold_in(env_key, 1), num_envs)
+            deployed = Deployed(reset(deploy_keys), last_episodes)
         return TrainState(
             learner=learner,
             timestep=timestep,
@@ -213,10 +231,11 @@ def make_program(
             obs_stats=stats,
             reward_stats=normalize.RunningStats.zeros(1),
             discounted_return=jnp.zeros((num_envs,), jnp.float32),
-            last_episodes=LastEpisodes(nan, jnp.full(env.cost_shape, nan), nan),
+            last_episodes=last_episodes,
             key=key,
             update=jnp.int32(0),
             finite=jnp.bool_(True),
+            deployed=deployed,
         )
 
     def training_policy(state: TrainState) -> acting.PolicyFn:
@@ -236,6 +255,28 @@ def make_program(
             return action, extras
 
         return policy
+
+    def deployed_policy(state: TrainState) -> acting.PolicyFn:
+        """The mean action of the parameters that collected this update's training rollout."""
+        learner = state.learner
+
+        def policy(obs, key):
+            dist = actor.apply(learner.actor_params, acting.observe(config, state.obs_stats, obs))
+            return networks.mode(dist, discrete), {}
+
+        return policy
+
+    def cost_rollout(state, env_hp, traj, rollout_key):
+        """(the rollout whose cost C is, its LastEpisodes, the Deployed state to carry on):
+        the training rollout's, or the deterministic policy's own (constraint_policy)."""
+        if state.deployed is None:
+            return traj, _last_episodes(traj, state.last_episodes), None
+        deploy_key = jax.random.fold_in(rollout_key, 1)
+        timestep, deployed_traj = acting.unroll(
+            env_hp, deployed_policy(state), state.deployed.timestep, deploy_key, num_steps
+        )
+        last = _last_episodes(deployed_traj, state.deployed.last_episodes)
+        return deployed_traj, last, Deployed(timestep, last)
 
     def _batch(state, traj, obs, train_reward, final_obs, hp):
         """The update's batch (the policy's advantages, the critics' targets) and the cost
@@ -293,8 +334,12 @@ def make_program(
         obs = acting.observe(config, state.obs_stats, traj.obs)
         final_obs = acting.observe(config, state.obs_stats, traj.final_obs)
         batch, cost_ev = _batch(state, traj, obs, train_reward, final_obs, hp)
+        measured, measured_last, deployed = cost_rollout(state, env_hp, traj, rollout_key)
         samples = lagrange.CostSamples(
-            traj.cost, traj.done, traj.finished.episode_cost, traj.finished.episode_length
+            measured.cost,
+            measured.done,
+            measured.finished.episode_cost,
+            measured.finished.episode_length,
         )
         estimate = lagrange.estimate(samples, config.constraint_estimate)
         last = _last_episodes(traj, state.last_episodes)
@@ -302,7 +347,9 @@ def make_program(
         if config.constraint_estimate == "rollout":  # static: CPO's c reads the same C
             gap = trust_region.rollout_constraint_gap(excess, env_hp.max_episode_steps)
         else:
-            gap = trust_region.constraint_gap(last.episode_cost, last.episode_length, hp.cost_limit)
+            gap = trust_region.constraint_gap(
+                measured_last.episode_cost, measured_last.episode_length, hp.cost_limit
+            )
         constraint = updates.Constraint(lagrange.value(state.lagrange), excess, gap)
         update = updates.make_update(
             config,
@@ -335,6 +382,7 @@ def make_program(
             key=key,
             update=state.update + 1,
             finite=finite,
+            deployed=deployed,
         )
         if freeze_diverged:
             new_state = tree_select(finite, new_state, state.replace(finite=jnp.bool_(False)))
@@ -343,7 +391,7 @@ def make_program(
             episode_return=last.episode_return,
             episode_cost=last.episode_cost,
             episode_length=last.episode_length,
-            episodes_completed=estimate.episodes.astype(jnp.int32),
+            episodes_completed=traj.done.sum().astype(jnp.int32),
             constraint=jnp.where(estimate.has_estimate, estimate.constraint, jnp.nan),
             lagrange_multiplier=lagrange.value(multiplier),
             rollout_reward=traj.reward.mean(),
