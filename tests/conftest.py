@@ -99,3 +99,29 @@ def _release_compiled_programs():
 
     compiling._COMPILED.clear()
     jax.clear_caches()
+
+
+# The files that take longest go first (test time on 2 workers, this session's `--durations`,
+# benchmarks/NOTES.md): `--dist loadfile --no-loadscope-reorder` hands files to workers in
+# collection order (xdist's own reorder puts the files with the most tests first, which left
+# the adapters' and HalfCheetah's few long tests to the end, the other worker idle). Longest
+# first is the classic fix for that tail; every other file keeps its order.
+SLOWEST_FIRST = (
+    "test_velocity_envs.py",
+    "test_adapters.py",
+    "test_halfcheetah.py",
+    "test_rundirs.py",
+    "test_benchmark_scripts.py",
+    "test_trust_region.py",
+    "test_readme.py",
+    "test_cost_critic.py",
+    "test_algorithms.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    def rank(item):
+        name = item.path.name
+        return SLOWEST_FIRST.index(name) if name in SLOWEST_FIRST else len(SLOWEST_FIRST)
+
+    items.sort(key=rank)  # stable: within a file and among the rest, the collected order
