@@ -167,6 +167,12 @@ def grid(**axes: Sequence[Any]) -> dict[str, list]:
     for name, values in axes.items():
         if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:
             raise ValueError(f"{name}: a grid axis must be a non-empty list (got {values!r})")
+        repeated = [v for i, v in enumerate(values) if v in values[:i]]
+        if repeated:
+            raise ValueError(
+                f"{name}: a grid axis repeats {repeated[0]!r} (got {list(values)!r}): every "
+                "combination with it would train twice; give each value once"
+            )
     rows = list(itertools.product(*axes.values()))
     return {name: [row[i] for row in rows] for i, name in enumerate(axes)}
 
