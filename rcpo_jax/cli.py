@@ -801,6 +801,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = [a for a in argv if a != "--debug"]
     args = None
     try:
+        if argv[:1] == ["render"]:  # before any MJX env imports MuJoCo
+            from rcpo_jax.rendering import default_headless_gl
+
+            default_headless_gl()
         argv = _import_user_code(argv)
         parser = build_parser(help_defaults(argv))
         args, unknown = parser.parse_known_args(argv)

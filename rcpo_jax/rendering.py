@@ -19,6 +19,22 @@ from rcpo_jax import acting
 from rcpo_jax.paths import check_new_path, prepare_new_path
 
 
+def default_headless_gl(environ: Any = os.environ) -> bool:
+    """`MUJOCO_GL=egl` where MuJoCo's default (GLFW) cannot open a context: on Linux with no
+    display, MUJOCO_GL unset and MuJoCo not imported yet (it reads MUJOCO_GL on import).
+    The CLI's `render` calls it first; returns whether it set it."""
+    import platform
+    import sys
+
+    headless = not (environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY"))
+    if platform.system() != "Linux" or "MUJOCO_GL" in environ or not headless:
+        return False
+    if "mujoco" in sys.modules:
+        return False
+    environ["MUJOCO_GL"] = "egl"
+    return True
+
+
 def rollout_states(policy: Any, env: Any, steps: int, seed: int = 0) -> tuple[Any, dict]:
     """Per-step render states `[steps, ...]` (arrays or a pytree of them) of the policy's
     deterministic episode, and its totals."""

@@ -254,6 +254,27 @@ def test_render_without_an_opengl_context_says_so_before_the_episode(tmp_path):
     assert "set MUJOCO_GL=egl" in out.stdout and not (tmp_path / "x.gif").exists()
 
 
+def test_cli_render_picks_egl_only_where_there_is_no_display(monkeypatch):
+    import platform
+    import sys
+
+    from rcpo_jax.rendering import default_headless_gl
+
+    monkeypatch.setattr(platform, "system", lambda: "Linux")
+    monkeypatch.delitem(sys.modules, "mujoco", raising=False)
+    environ = {}
+    assert default_headless_gl(environ) and environ == {"MUJOCO_GL": "egl"}
+    for kept in ({"DISPLAY": ":0"}, {"WAYLAND_DISPLAY": "w"}, {"MUJOCO_GL": "osmesa"}):
+        environ = dict(kept)
+        assert not default_headless_gl(environ) and environ == kept
+    monkeypatch.setitem(sys.modules, "mujoco", object())  # chosen on import: too late
+    environ = {}
+    assert not default_headless_gl(environ) and environ == {}
+    monkeypatch.setattr(platform, "system", lambda: "Darwin")
+    monkeypatch.delitem(sys.modules, "mujoco")
+    assert not default_headless_gl(environ) and environ == {}
+
+
 @pytest.mark.parametrize(
     "argv, hint",
     [

@@ -248,7 +248,8 @@ def _open_renderer(mujoco, model, width: int, height: int):
     except Exception as err:  # mujoco.FatalError and GL errors from PyOpenGL alike
         raise RuntimeError(
             f"render: MuJoCo could not open an OpenGL context ({err}); set MUJOCO_GL=egl "
-            "(it worked on a CPU machine where osmesa failed) and try again"
+            "(it worked on a CPU machine where osmesa failed) before Python imports MuJoCo, "
+            "and try again (the CLI's render sets it itself where there is no display)"
         ) from None
 
 
