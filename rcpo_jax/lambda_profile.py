@@ -9,7 +9,8 @@ Each member's cost is kept by two measures, because they differ:
     multiplier step saw (`result.metrics["constraint"]`, see `rcpo_jax.lagrange.estimate`:
     the rollout's mean step cost with `constraint_estimate='rollout'`, the mean over
     finished episodes of their per-step cost with 'episodes'), averaged over the last 10%
-    of updates. It includes the cost of the training policy's exploration noise.
+    of updates. It includes the cost of the training policy's exploration noise; with
+    `constraint_policy='deployed'` it is the deterministic policy's own rollouts' instead.
   - `eval_cost`: what a user deploys, the per-step cost of the deterministic policy's
     evaluation episodes.
 The return is always the deterministic evaluation's. For each measure the fixed lambdas'
@@ -40,6 +41,20 @@ MEASURES = {
     "train": "training rollouts' C, last 10% of updates (what the multiplier constrains)",
     "eval": "deterministic evaluation (what a user deploys)",
 }
+DEPLOYED_TRAIN_MEASURE = (
+    "the deterministic policy's C in training (constraint_policy='deployed'), last 10% of "
+    "updates (what the multiplier constrains)"
+)
+
+
+def measures(config: Config) -> dict[str, str]:
+    """What each measure of a profile of `config` is: MEASURES, with the 'train' one named for
+    the policy whose cost the multiplier read (`Config.constraint_policy`)."""
+    if config.constraint_policy == "deployed":
+        return {**MEASURES, "train": DEPLOYED_TRAIN_MEASURE}
+    return dict(MEASURES)
+
+
 _MULTIPLIER = dict(lagrange_lr=0.0, pid_kp=0.0, pid_kd=0.0)  # a fixed lambda's rule
 
 
@@ -180,7 +195,7 @@ class LambdaProfile:
         return {
             "config": self.config.to_dict(),
             "cost_limit": self.cost_limit,
-            "measures": MEASURES,
+            "measures": measures(self.config),
             "members": self.rows(),
             "means": self.means(),
             "front_at_limit": self.front(),
@@ -192,6 +207,12 @@ class LambdaProfile:
 
         The env and cost limit must agree; the fixed lambdas of both form the front.
         """
+        if other.config.constraint_policy != self.config.constraint_policy:
+            raise ValueError(
+                "merge: profiles must bind the same policy (constraint_policy "
+                f"{self.config.constraint_policy!r} and {other.config.constraint_policy!r}): "
+                "their 'train' costs measure different policies"
+            )
         if other.config.env != self.config.env or other.cost_limit != self.cost_limit:
             raise ValueError(
                 f"merge: profiles must share env and cost limit (got {self.config.env!r} at "

@@ -140,6 +140,13 @@ def test_ppo_lag_merges_beside_the_front_of_the_first_program(tmp_path):
         lag.merge(lag)
     with pytest.raises(ValueError, match="share env and cost limit"):
         rcpo.merge(dataclasses.replace(lag, cost_limit=0.0))
+    # A profile whose multiplier read the deployed policy's C says so, and does not merge with
+    # one that read the training rollouts'.
+    deployed = dataclasses.replace(lag, config=lag.config.replace(constraint_policy="deployed"))
+    assert "constraint_policy='deployed'" in deployed.to_json()["measures"]["train"]
+    assert rcpo.to_json()["measures"]["train"].startswith("training rollouts' C")
+    with pytest.raises(ValueError, match="must bind the same policy"):
+        rcpo.merge(deployed)
 
 
 def test_profile_rules_are_checked_before_compiling():
