@@ -32,12 +32,13 @@ from rcpo_jax.lambda_profile import last_tenth_mean
 
 
 def per_constraint_value(text: str) -> float | tuple[float, ...]:
-    """`0.25` -> 0.25; `0.25,0.025` -> (0.25, 0.025): one value per constraint."""
-    parts = [float(p) for p in text.split(",")]
+    """`0.25` -> 0.25; `0.25,0.025` or `0.25:0.025` (the form a sweep value takes, whose
+    commas separate members) -> (0.25, 0.025): one value per constraint."""
+    parts = [float(p) for p in text.replace(":", ",").split(",")]
     return parts[0] if len(parts) == 1 else tuple(parts)
 
 
-per_constraint_value.__name__ = "number or comma-separated numbers"
+per_constraint_value.__name__ = "number or numbers separated by ',' or ':'"
 
 
 def whole_number(text: str) -> int:

@@ -147,7 +147,7 @@ def _traced(default: Any, help: str, allowed: Any = None, kind: type | None = No
 
 def _per_constraint(default: Any, help: str, allowed: Interval) -> Any:
     """A traced float that takes one value per constraint (a scalar applies to all)."""
-    help += "; one value per constraint (a,b,...) or one for all"
+    help += "; one value per constraint (a,b,... or a:b:..., a sweep value's form) or one for all"
     metadata = {"static": False, "help": help, "type": float, "allowed": allowed}
     return dataclasses.field(default=default, metadata={**metadata, "per_constraint": True})
 

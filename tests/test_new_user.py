@@ -325,3 +325,12 @@ def test_a_sweep_axis_spelled_nearly_right_gets_the_field_meant(capsys):
     err = capsys.readouterr().err
     assert "lagrnge_init: not a Config field (in --grid 'lagrnge_init=0,1'); did you mean" in err
     assert "lagrange_init" in err.split("did you mean")[1]
+
+
+def test_a_per_constraint_flag_takes_the_sweep_values_form_too():
+    from rcpo_jax.cli import build_parser, per_constraint_value
+
+    assert per_constraint_value("0.25,0.025") == per_constraint_value("0.25:0.025") == (0.25, 0.025)
+    assert per_constraint_value("0.5") == 0.5
+    args = build_parser().parse_args(["train", "--cost-limit", "0.2:0.02", "--pid-kp", "1,2"])
+    assert args.cost_limit == (0.2, 0.02) and args.pid_kp == (1.0, 2.0)
