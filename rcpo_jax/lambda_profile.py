@@ -27,6 +27,7 @@ is a second `profile` call on `config.replace(advantage="cost_critic")`, usually
 from __future__ import annotations
 
 import dataclasses
+import textwrap
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -399,7 +400,8 @@ def plot_profile(data: dict[str, Any], path: str, *, overwrite: bool = False) ->
         if front is not None:
             ax.scatter(limit, front["return"], marker="D", color="w", edgecolor="k", s=60,
                        zorder=5, label=f"front at the limit: {front['return']:,.0f}")  # fmt: skip
-        ax.set_xlabel(f"cost per step: {data['measures'][measure]}", fontsize=8)
+        label = f"cost per step: {data['measures'][measure]}"
+        ax.set_xlabel(textwrap.fill(label, 80), fontsize=8)  # one panel wide
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6, loc="best")
     axs[0].set_ylabel("episode return (deterministic evaluation)")
