@@ -81,6 +81,18 @@ def test_multiplier_follows_the_deployed_cost_over_a_run_and_chunks_carry_it():
     assert extra == len(jax.tree.leaves(whole.state.deployed)) > 0
 
 
+@pytest.mark.timeout(300)
+def test_a_fixed_lambda_trains_bitwise_as_the_default_over_a_run():
+    """The deployed rollout only measures: with lambda fixed nothing else changes."""
+    fixed = SMALL.replace(lagrange_lr=0.0, lagrange_init=0.5)
+    a = rcpo_jax.train(fixed)
+    b = rcpo_jax.train(fixed.replace(constraint_policy="deployed"))
+    for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    for name in ("episode_return", "rollout_cost", "policy_loss", "value_loss"):
+        np.testing.assert_array_equal(a.metrics[name], b.metrics[name], name)
+
+
 def test_bad_constraint_policy_is_refused_by_name():
     with pytest.raises(ValueError, match=r"constraint_policy.*'trained'.*'deployed'"):
         Config(constraint_policy="deterministic")
