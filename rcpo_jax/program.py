@@ -266,11 +266,11 @@ def make_program(
 
         return policy
 
-    def cost_rollout(state, env_hp, traj, rollout_key):
+    def cost_rollout(state, env_hp, traj, last, rollout_key):
         """(the rollout whose cost C is, its LastEpisodes, the Deployed state to carry on):
-        the training rollout's, or the deterministic policy's own (constraint_policy)."""
+        the training rollout's (`traj`, `last`), or the deterministic policy's own."""
         if state.deployed is None:
-            return traj, _last_episodes(traj, state.last_episodes), None
+            return traj, last, None
         deploy_key = jax.random.fold_in(rollout_key, 1)
         timestep, deployed_traj = acting.unroll(
             env_hp, deployed_policy(state), state.deployed.timestep, deploy_key, num_steps
@@ -334,7 +334,8 @@ def make_program(
         obs = acting.observe(config, state.obs_stats, traj.obs)
         final_obs = acting.observe(config, state.obs_stats, traj.final_obs)
         batch, cost_ev = _batch(state, traj, obs, train_reward, final_obs, hp)
-        measured, measured_last, deployed = cost_rollout(state, env_hp, traj, rollout_key)
+        last = _last_episodes(traj, state.last_episodes)
+        measured, measured_last, deployed = cost_rollout(state, env_hp, traj, last, rollout_key)
         samples = lagrange.CostSamples(
             measured.cost,
             measured.done,
@@ -342,7 +343,6 @@ def make_program(
             measured.finished.episode_length,
         )
         estimate = lagrange.estimate(samples, config.constraint_estimate)
-        last = _last_episodes(traj, state.last_episodes)
         excess = lagrange.excess(estimate, hp.cost_limit)
         if config.constraint_estimate == "rollout":  # static: CPO's c reads the same C
             gap = trust_region.rollout_constraint_gap(excess, env_hp.max_episode_steps)
