@@ -49,6 +49,12 @@ def _source(thing: Any, config: Config | None) -> tuple[Config, Any, dict | None
     from rcpo_jax.result import Result
 
     if isinstance(thing, Result):
+        if not thing.params:  # rcpo_jax.load_run: the metrics of a run directory, no weights
+            raise ValueError(
+                "evaluate: this Result holds a run directory's metrics and no parameters "
+                "(rcpo_jax.load_run); evaluate its saved policy: "
+                "rcpo_jax.evaluate(rcpo_jax.load(run_dir))"
+            )
         if thing.is_sweep:
             labels = [member_label(thing.axes, i) for i in range(thing.num_members)]
             return config or thing.config, thing.params, thing.axes, labels

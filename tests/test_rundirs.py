@@ -438,6 +438,11 @@ def test_the_same_bad_inputs_raise_typed_exceptions_through_the_api(runs):
         (lambda: rcpo_jax.load(str(runs / "sweep" / "policy")), ValueError, "member:"),
         (lambda: rcpo_jax.load_run(str(runs / "nothing")), FileNotFoundError, "run_dir:"),
         (
+            lambda: rcpo_jax.evaluate(rcpo_jax.load_run(str(runs / "run"))),
+            ValueError,
+            "evaluate: this Result holds a run directory's metrics and no parameters",
+        ),
+        (
             lambda: rcpo_jax.evaluate(rcpo_jax.load(str(runs / "run" / "policy")).params, tiny, 0),
             ValueError,
             "num_episodes",
