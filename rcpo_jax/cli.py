@@ -211,7 +211,7 @@ def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[
         cast = field_type(name)
         try:
             if name in per_constraint_field_names():  # a vector value is a:b (one per constraint)
-                axes[name] = [per_constraint_value(v.replace(":", ",")) for v in values.split(",")]
+                axes[name] = [per_constraint_value(v) for v in values.split(",")]
             else:
                 axes[name] = [cast(v) for v in values.split(",")]
         except ValueError:

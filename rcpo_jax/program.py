@@ -188,6 +188,7 @@ def make_program(
     chunk_updates = config.num_updates if chunk_updates is None else chunk_updates
     discrete = env.discrete
     num_envs, num_steps = config.num_envs, config.num_steps
+    deployed_apply = acting.policy_apply(config, env)  # constraint_policy='deployed'
 
     def init(hp: HyperParams) -> TrainState:
         key = jax.random.PRNGKey(hp.seed)
@@ -256,24 +257,17 @@ def make_program(
 
         return policy
 
-    def deployed_policy(state: TrainState) -> acting.PolicyFn:
-        """The mean action of the parameters that collected this update's training rollout."""
-        learner = state.learner
-
-        def policy(obs, key):
-            dist = actor.apply(learner.actor_params, acting.observe(config, state.obs_stats, obs))
-            return networks.mode(dist, discrete), {}
-
-        return policy
-
     def cost_rollout(state, env_hp, traj, last, rollout_key):
         """(the rollout whose cost C is, its LastEpisodes, the Deployed state to carry on):
         the training rollout's (`traj`, `last`), or the deterministic policy's own."""
         if state.deployed is None:
             return traj, last, None
         deploy_key = jax.random.fold_in(rollout_key, 1)
+        # The mean action of the parameters that collected this update's training rollout.
+        params = {"actor": state.learner.actor_params, "obs_stats": state.obs_stats}
+        policy = acting.acting_policy(deployed_apply, params, deterministic=True)
         timestep, deployed_traj = acting.unroll(
-            env_hp, deployed_policy(state), state.deployed.timestep, deploy_key, num_steps
+            env_hp, policy, state.deployed.timestep, deploy_key, num_steps
         )
         last = _last_episodes(deployed_traj, state.deployed.last_episodes)
         return deployed_traj, last, Deployed(timestep, last)
