@@ -166,11 +166,13 @@ def unroll(
 
 
 def first_episodes(traj: Transition) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """Return, cost sum and length `[B]` of each env's first episode in a `[T, B]` unroll."""
+    """Return, cost sum and length `[B]` of each env's first episode in a `[T, B]` unroll (the
+    cost sum `[B, num_costs]` with several constraints)."""
     first_end = traj.done & (jnp.cumsum(traj.done, axis=0) == 1)
 
     def pick(x):
-        return jnp.where(first_end, x, 0).sum(axis=0).astype(x.dtype)
+        mask = first_end.reshape(first_end.shape + (1,) * (x.ndim - first_end.ndim))
+        return jnp.where(mask, x, 0).sum(axis=0).astype(x.dtype)
 
     stats = traj.finished
     return pick(stats.episode_return), pick(stats.episode_cost), pick(stats.episode_length)

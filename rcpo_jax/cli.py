@@ -28,6 +28,7 @@ from rcpo_jax.config import (
     per_constraint_field_names,
     static_field_names,
 )
+from rcpo_jax.evaluation import limit_verdict
 from rcpo_jax.lambda_profile import last_tenth_mean
 
 
@@ -245,15 +246,6 @@ def _fmt(value: Any, spec: str) -> str:
     """A number, or one per constraint joined by '/'; '-' where not finite."""
     values = np.ravel(np.asarray(value, np.float64))
     return "/".join("-" if not np.isfinite(v) else format(v, spec).strip() for v in values)
-
-
-def limit_verdict(c: Any, limit: Any) -> str:
-    """'met' where every constraint's C is within its limit, 'over' where one is not, '-'
-    where there is no estimate or no limit (an infinite one)."""
-    c, limit = np.broadcast_arrays(np.ravel(np.asarray(c, np.float64)), np.ravel(limit))
-    if not np.isfinite(c).all() or not np.isfinite(limit.astype(np.float64)).all():
-        return "-"
-    return "met" if (c <= limit).all() else "over"
 
 
 def summary(result) -> str:
@@ -732,9 +724,6 @@ def _dispatch(args) -> int:
         policy = _policy_from(args)
         deterministic = not args.stochastic
         stats = evaluate(policy, None, args.episodes, deterministic, args.seed, args.simulator)
-        limit = policy.config.effective_cost_limit
-        verdict = limit_verdict(stats["cost_per_step_mean"], limit)
-        stats |= {"cost_limit": limit, "within_limit": None if verdict == "-" else verdict == "met"}
         print(jsonio.dumps({"env": policy.config.env, "member": policy.member, **stats}, indent=1))
         return 0
     if args.command == "plot":

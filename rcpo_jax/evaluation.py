@@ -92,7 +92,11 @@ def evaluate(
 
     Each dict also holds `episodes`, `return_mean`, `return_std`, `cost_mean` (the mean of each
     episode's cost sum, Safety-Gymnasium's episode cost), `cost_per_step_mean` and
-    `cost_per_step_std` (each episode's per-step average: the seed's C) and `length_mean`.
+    `cost_per_step_std` (each episode's per-step average: the seed's C), `length_mean`,
+    `cost_limit` (the member's per-step limit) and `within_limit` (whether
+    `cost_per_step_mean` is within it; None where the limit is infinite). With several
+    constraints the cost statistics and the limit are lists, one entry per constraint, and
+    `within_limit` asks every one.
     """
     from rcpo_jax import reference
 
@@ -124,8 +128,20 @@ def evaluate(
         fn = _episodes_fn(acting.acting_only(config), num_episodes, bool(deterministic), None)
         rows = [summarize(fn(params, jax.random.PRNGKey(seed)))]
     where = "mujoco" if simulator == "mujoco" else own
-    rows = [{**label, "simulator": where, **row} for label, row in zip(labels, rows, strict=True)]
+    rows = [
+        {**label, "simulator": where, **row, **_against_limit(row, config, axes, label)}
+        for label, row in zip(labels, rows, strict=True)
+    ]
     return rows if members is not None else rows[0]
+
+
+def _against_limit(row: dict, config: Config, axes: dict | None, label: dict) -> dict[str, Any]:
+    """The member's `cost_limit` (per step; its own where the limit was swept) and whether
+    the evaluation's per-step cost is within it (None where the limit is infinite)."""
+    member = config.member(axes, label["member"]) if axes and "member" in label else config
+    limit = member.effective_cost_limit
+    verdict = limit_verdict(row["cost_per_step_mean"], limit)
+    return {"cost_limit": limit, "within_limit": None if verdict == "-" else verdict == "met"}
 
 
 def evaluate_members(
@@ -145,17 +161,32 @@ def evaluate_members(
     return [summarize([x[i] for x in stats]) for i in range(members)]
 
 
-def summarize(stats) -> dict[str, float]:
-    """Mean and spread of (return, cost sum, length) arrays over episodes."""
+def limit_verdict(c: Any, limit: Any) -> str:
+    """'met' where every constraint's C is within its limit, 'over' where one is not, '-'
+    where there is no estimate or no limit (an infinite one)."""
+    c, limit = np.broadcast_arrays(np.ravel(np.asarray(c, np.float64)), np.ravel(limit))
+    if not np.isfinite(c).all() or not np.isfinite(limit.astype(np.float64)).all():
+        return "-"
+    return "met" if (c <= limit).all() else "over"
+
+
+def summarize(stats) -> dict[str, Any]:
+    """Mean and spread of (return, cost sum, length) arrays over episodes (axis 0); the cost's
+    statistics are a number, or a list of one per constraint where the cost sum is
+    `[episodes, num_costs]`."""
     ret, cost, length = (np.asarray(x, np.float64) for x in stats)
-    per_step = cost / np.maximum(length, 1)
+    per_step = cost / np.maximum(length, 1).reshape(length.shape + (1,) * (cost.ndim - 1))
+
+    def costs(x):
+        return float(x) if x.ndim == 0 else [float(v) for v in x]
+
     return {
         "episodes": int(ret.shape[0]),
         "return_mean": float(ret.mean()),
         "return_std": float(ret.std()),
-        "cost_mean": float(cost.mean()),
-        "cost_per_step_mean": float(per_step.mean()),
-        "cost_per_step_std": float(per_step.std()),
+        "cost_mean": costs(cost.mean(axis=0)),
+        "cost_per_step_mean": costs(per_step.mean(axis=0)),
+        "cost_per_step_std": costs(per_step.std(axis=0)),
         "length_mean": float(length.mean()),
     }
 

@@ -35,6 +35,25 @@ def test_sweep_evaluation_labels_each_member_with_its_sweep_values(tiny_sweep):
     ]
 
 
+@pytest.mark.timeout(300)
+def test_evaluate_reports_each_constraint_and_each_members_own_limit():
+    """Two constraints (the cart's x and |theta|), a limit swept per member: one cost entry per
+    constraint, each member judged against its own limit. The first constraint is plain
+    CartPole's cost (x) on the same dynamics: the same actor evaluated there agrees."""
+    config = Config(env="cartpole_position_angle", total_timesteps=512, num_envs=8, num_steps=32)
+    limits = [(1.0, 1.0), (-2.0, 0.05)]
+    result = rcpo_jax.sweep(config, cost_limit=limits)
+    rows = rcpo_jax.evaluate(result, num_episodes=3)
+    for row, limit in zip(rows, limits, strict=True):
+        assert row["cost_limit"] == limit and len(row["cost_per_step_mean"]) == 2
+        assert row["within_limit"] is all(np.less_equal(row["cost_per_step_mean"], limit))
+    assert rows[0]["within_limit"] != rows[1]["within_limit"]  # |x|, |theta| < 1; x > -2
+    plain = rcpo_jax.evaluate(result.member(1).params, Config(env="cartpole"), num_episodes=3)
+    assert plain["return_mean"] == rows[1]["return_mean"]
+    assert plain["cost_mean"] == pytest.approx(rows[1]["cost_mean"][0], abs=1e-4)
+    assert plain["cost_limit"] == -2.0 and plain["within_limit"] is False
+
+
 def test_cli_eval_of_a_sweep_member_names_its_sweep_values(tiny_sweep, tmp_path, capsys):
     path = tiny_sweep.save(str(tmp_path / "sweep"))
     assert main(["eval", "--policy", path, "--member", "0", "--episodes", "1"]) == 0
