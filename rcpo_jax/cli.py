@@ -259,20 +259,27 @@ def summary(result) -> str:
         for i in range(result.num_members)
     ]
     config = result.config
-    width = max(40, *(len(label) + 1 for label in labels))
     tail_c = last_tenth_mean(m["constraint"])  # what the multiplier compares with the limit
-    lines = [
-        f"{'member (final values)':<{width}} {'return':>10} {'cost/step':>10} {'lambda':>10} "
-        f"{'C last 10%':>12} {'limit':>10}"
-    ]
+    header = ["member (final values)", "return", "cost/step", "lambda", "C last 10%", "limit"]
+    rows = []
     for i, label in enumerate(labels):
         limit = (result.axes or {}).get("cost_limit", [config.effective_cost_limit] * (i + 1))[i]
-        lines.append(
-            f"{label:<{width}} {_fmt(m['episode_return'][i, -1], '10.2f'):>10} "
-            f"{_fmt(m['episode_cost'][i, -1], '10.4f'):>10} "
-            f"{_fmt(m['lagrange_multiplier'][i, -1], '10.4g'):>10} "
-            f"{_fmt(tail_c[i], '12.4g'):>12} {limit_verdict(tail_c[i], limit):>10}"
-        )
+        rows.append([
+            label,
+            _fmt(m["episode_return"][i, -1], ".2f"),
+            _fmt(m["episode_cost"][i, -1], ".4f"),
+            _fmt(m["lagrange_multiplier"][i, -1], ".4g"),
+            _fmt(tail_c[i], ".4g"),
+            limit_verdict(tail_c[i], limit),
+        ])  # fmt: skip
+    # each column as wide as its widest cell (several constraints print 'a/b'): aligned
+    widths = [max(len(r[j]) for r in [header, *rows]) for j in range(len(header))]
+    widths = [max(40, widths[0] + 1), *(max(10, w) for w in widths[1:])]
+    lines = [
+        " ".join(f"{cell:<{w}}" if j == 0 else f"{cell:>{w}}" for j, (cell, w) in
+                 enumerate(zip(r, widths, strict=True)))
+        for r in [header, *rows]
+    ]  # fmt: skip
     if not np.isfinite(m["episode_return"][:, -1]).all():
         env = make_env(config)
         lines.append(

@@ -1,8 +1,10 @@
 """CLI train/sweep/plot/eval on a tiny CartPole run, save/load round trip, plots, the notebook."""
 
+import copy
 import dataclasses
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -257,8 +259,6 @@ def test_progress_table_shows_the_constraint_estimate_before_any_episode_ends():
 def test_plot_of_a_run_shorter_than_an_episode_shows_the_rollouts(
     monkeypatch, tmp_path, tiny_result
 ):
-    import copy
-
     result = tiny_result
     titles = {}
 
@@ -292,6 +292,25 @@ def test_summary_says_whether_each_member_met_its_limit(tiny_sweep):
         mean = np.nanmean(tail) if np.isfinite(tail).any() else np.nan
         expected = "-" if np.isnan(mean) else ("met" if mean <= limit else "over")
         assert row.split()[-1] == expected, row
+
+
+def test_summary_columns_stay_aligned_with_two_constraints(tiny_sweep):
+    """Each constraint's value joined by '/' widens a cell: every column still ends where its
+    header does."""
+    from rcpo_jax.cli import summary
+
+    two = copy.copy(tiny_sweep)
+    two.config = tiny_sweep.config.replace(env="cartpole_position_angle", cost_limit=(-2.0, 0.05))
+    two.metrics = dict(tiny_sweep.metrics)
+    for key in ("episode_cost", "lagrange_multiplier", "constraint"):
+        value = np.asarray(tiny_sweep.metrics[key], np.float64)
+        two.metrics[key] = np.stack([value - 1234.5678, value * 0.001], axis=-1)
+    lines = summary(two).splitlines()[:3]
+    assert "/" in lines[1] and len({len(line) for line in lines}) == 1, lines
+    head = [lines[0].index(name) + len(name) for name in
+            ("return", "cost/step", "lambda", "C last 10%", "limit")]  # fmt: skip
+    for line in lines[1:]:
+        assert [m.end() for m in re.finditer(r"\S+", line)][-5:] == head, lines
 
 
 def test_cli_help_shows_the_presets_defaults_and_switches_refuse_values(capsys):
