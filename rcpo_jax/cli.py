@@ -154,9 +154,25 @@ def config_from_args(
             notes.append(f"note: --algo {args.algo} set {', '.join(changed)}")
         base = base.replace(**entry)
     config = base.replace(**given)
+    if getattr(args, "command", None) == "train" and _deployed_c_unread(config):
+        notes.append(
+            "note: --constraint-policy deployed: nothing reads the deployed policy's C here "
+            f"(lambda fixed: lagrange_lr, pid_kp and pid_kd 0; {config.policy_update!r} has no "
+            "gap of its own), so each update's second rollout only measures it (the metrics' "
+            "constraint); pass --lagrange-lr to constrain it"
+        )
     for note in notes if said else ():
         print(note, file=sys.stderr)
     return config
+
+
+def _deployed_c_unread(config: Config) -> bool:
+    """Whether a run's deployed-policy rollout feeds nothing: a fixed multiplier and a policy
+    update without a constraint gap of its own (CPO's and PCPO's read C)."""
+    gains = (config.lagrange_lr, config.pid_kp, config.pid_kd)
+    fixed = not np.any(np.concatenate([np.ravel(g) for g in gains]))
+    return config.constraint_policy == "deployed" and fixed and config.policy_update not in (
+        "cpo", "pcpo")  # fmt: skip
 
 
 def _given_fields(args: argparse.Namespace) -> dict[str, Any]:

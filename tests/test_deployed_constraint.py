@@ -96,3 +96,19 @@ def test_a_fixed_lambda_trains_bitwise_as_the_default_over_a_run():
 def test_bad_constraint_policy_is_refused_by_name():
     with pytest.raises(ValueError, match=r"constraint_policy.*'trained'.*'deployed'"):
         Config(constraint_policy="deterministic")
+
+
+def test_the_cli_says_when_nothing_reads_the_deployed_cost(capsys):
+    """A fixed lambda with a PPO-style update: the second rollout only measures; the CLI says
+    so before the run. A learned multiplier, or CPO's own gap, reads it: no note."""
+    from rcpo_jax.cli import _deployed_c_unread, main
+
+    deployed = Config(constraint_policy="deployed")
+    assert _deployed_c_unread(deployed)
+    assert not _deployed_c_unread(deployed.replace(lagrange_lr=0.1))
+    assert not _deployed_c_unread(deployed.replace(pid_kp=0.1))
+    assert not _deployed_c_unread(deployed.replace(policy_update="cpo", advantage="cost_critic"))
+    assert not _deployed_c_unread(Config())  # the trained policy's rollout is the training one
+    size = ["--total-timesteps", "256", "--num-envs", "4", "--num-steps", "32", "--quiet"]
+    assert main(["train", "--constraint-policy", "deployed", *size]) == 0
+    assert "nothing reads the deployed policy's C" in capsys.readouterr().err
