@@ -85,7 +85,9 @@ def render(
     """Write a GIF of one episode (up to `steps` steps, every `every`-th frame) of a Policy.
 
     `policy` is what `rcpo_jax.load` returns (or `Policy(config, params)`); the GIF plays at
-    the env's real-time rate. Returns the episode's totals and the path. `path` must not
+    the env's real-time rate. Returns the episode's totals, `frames` (drawn), `gif_frames`
+    (stored: the GIF encoder merges identical consecutive frames, keeping their time) and the
+    path. `path` must not
     exist unless `overwrite=True`; missing parent folders are created (`rcpo_jax.paths`); it
     must end in .gif.
     """
@@ -107,7 +109,12 @@ def render(
         duration=int(1000 * env.frame_seconds * every),
         optimize=True,
     )
-    return {**totals, "frames": len(frames), "path": path}
+    # the GIF encoder merges identical consecutive frames (their time kept): say both counts
+    from PIL import Image
+
+    with Image.open(path) as gif:
+        stored = gif.n_frames
+    return {**totals, "frames": len(frames), "gif_frames": stored, "path": path}
 
 
 __all__ = ["render", "rollout_states"]

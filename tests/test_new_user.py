@@ -152,7 +152,8 @@ def test_one_rule_for_paths_in_the_api_and_the_cli(tiny_result, tmp_path, capsys
     assert tiny_result.save(str(deep / "policy")) == str(deep / "policy")
     assert tiny_result.plot(str(deep / "fig.png")) == str(deep / "fig.png")
     policy = rcpo_jax.load(str(deep / "policy"))
-    assert rcpo_jax.render(policy, str(deep / "c" / "ep.gif"), steps=4)["frames"] == 2
+    drawn = rcpo_jax.render(policy, str(deep / "c" / "ep.gif"), steps=4)
+    assert drawn["frames"] == 2 and 1 <= drawn["gif_frames"] <= 2
     assert main(["eval", "--policy", str(deep / "policy"), "--episodes", "1"]) == 0
     argv = ["train", "--total-timesteps", "1536", "--num-envs", "8", "--num-steps", "32"]
     out = tmp_path / "x" / "y"
