@@ -470,7 +470,7 @@ class Config:
             )
         fields = presets.PRESETS[name]
         config = cls(**fields)
-        _set_origins(config, dict.fromkeys(fields, fields.get("env", DEFAULTS_ENV)))
+        _set_origins(config, dict.fromkeys(fields, name))
         return config.replace(**changes)
 
     def member(self, axes: dict[str, Sequence[Any]] | None, index: int) -> Config:
@@ -537,10 +537,17 @@ def check_field_names(names: Any, options: Sequence[str] = ()) -> None:
 
 # Where each field's value came from, so that a run can tell an env trained on another env's
 # defaults (`Config(env="halfcheetah")` on CartPole's network and batch): CHOSEN for a value
-# given by name (to Config, replace, from_dict), an env's name for one taken from a preset of
-# that env, and no entry for Config's own defaults, which are DEFAULTS_ENV's.
+# given by name (to Config, replace, from_dict), a preset's name for one taken from that preset
+# (its env is the preset's), and no entry for Config's own defaults, which are DEFAULTS_ENV's.
 CHOSEN = None
 DEFAULTS_ENV = "cartpole"
+
+
+def _origin_env(origin: str) -> str:
+    """The env whose settings a field's origin (a preset's name, or DEFAULTS_ENV) holds."""
+    if origin in presets.PRESETS:
+        return presets.PRESETS[origin].get("env", DEFAULTS_ENV)
+    return origin
 
 
 def _set_origins(config: Config, origins: dict[str, str | None]) -> None:
@@ -582,10 +589,11 @@ def _family(env: str) -> dict[str, Any] | None:
 
 def foreign_defaults(config: Config) -> list[tuple[str, str, Any, Any]]:
     """The fields of `config` that came from another env's defaults and differ from the
-    config's env's own preset (`presets.ENV_DEFAULTS`), as (field, that env, value, the
-    preset's value). Fields given by name never count; nor does a field from an env of the
-    same family (an equal preset, up to the cost limit), except the cost limit itself; an env
-    without a preset has none."""
+    config's env's own preset (`presets.ENV_DEFAULTS`), as (field, where it came from: a
+    preset's name or DEFAULTS_ENV for Config's own defaults, value, the preset's value).
+    Fields given by name never count; nor does a field from an env of the same family (an
+    equal preset, up to the cost limit), except the cost limit itself; an env without a
+    preset has none."""
     preset = presets.ENV_DEFAULTS.get(config.env)
     if preset is None:
         return []
@@ -593,9 +601,10 @@ def foreign_defaults(config: Config) -> list[tuple[str, str, Any, Any]]:
     out = []
     for name in field_names():
         origin = config._origins.get(name, DEFAULTS_ENV)
-        if name == "env" or origin in (CHOSEN, config.env):
+        if name == "env" or origin is CHOSEN or _origin_env(origin) == config.env:
             continue
-        kin = _family(origin) is not None and _family(origin) == _family(config.env)
+        source = _origin_env(origin)
+        kin = _family(source) is not None and _family(source) == _family(config.env)
         if kin and name != "cost_limit":
             continue
         if _comparable(config, name) != _comparable(own, name):
@@ -611,7 +620,10 @@ def foreign_defaults_note(config: Config) -> str | None:
     preset = presets.ENV_DEFAULTS[config.env]
     sources = sorted({origin for _, origin, _, _ in found})
     where = " and ".join(
-        "Config's defaults (CartPole's)" if s == DEFAULTS_ENV else f"a {s} preset" for s in sources
+        "Config's defaults (CartPole's)"
+        if s == DEFAULTS_ENV
+        else f"preset {s!r} ({_origin_env(s)}'s)"
+        for s in sources
     )
     fields = ", ".join(f"{name}={value!r} (preset: {wanted!r})" for name, _, value, wanted in found)
     return (

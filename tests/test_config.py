@@ -103,12 +103,16 @@ def test_fields_left_at_another_envs_defaults_are_named():
     assert "num_envs" not in named and "num_steps" in named
     # Another env's preset: HalfCheetah's scalar torque limit would bind the velocity too.
     found = foreign_defaults(Config.preset("halfcheetah-fast", env="halfcheetah_torque_velocity"))
-    assert found == [("cost_limit", "halfcheetah", 0.25, (0.25, 0.025))]
+    assert found == [("cost_limit", "halfcheetah-fast", 0.25, (0.25, 0.025))]
     found = foreign_defaults(Config.preset("cartpole-seed", env="cartpole_position_angle"))
-    assert found == [("cost_limit", "cartpole", -2.0, None)]
+    assert found == [("cost_limit", "cartpole-seed", -2.0, None)]
+    # The note names the preset a field came from, apart from Config's own defaults.
+    note = foreign_defaults_note(Config.preset("cartpole-seed", env="halfcheetah"))
+    assert "Config's defaults (CartPole's) and preset 'cartpole-seed' (cartpole's)" in note
+    assert "lagrange_lr=0.05 (preset: 0.0)" in note
     # A sibling env's preset: only the limit is that env's; sizes and rates are the family's.
     found = foreign_defaults(Config.preset("halfcheetah-seed", env="halfcheetah_velocity"))
-    assert found == [("cost_limit", "halfcheetah", 0.25, 0.025)]
+    assert found == [("cost_limit", "halfcheetah-seed", 0.25, 0.025)]
     # Nothing to say about an env on its own preset, a saved config, or CartPole.
     for quiet in (
         Config(),
