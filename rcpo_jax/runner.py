@@ -139,7 +139,25 @@ def check_axes(config: Config, axes: dict[str, Sequence[Any]]) -> list[Config]:
     if len(set(lengths.values())) > 1:
         raise ValueError(f"sweep axes: must all have the same length (got {lengths})")
     size = next(iter(lengths.values()))
+    members = [tuple(_frozen(v[i]) for v in axes.values()) for i in range(size)]
+    for i, member in enumerate(members):
+        if member in members[:i]:
+            j = members.index(member)
+            label = ", ".join(f"{k}={v[i]!r}" for k, v in axes.items())
+            raise ValueError(
+                f"sweep axes: members {j} and {i} are the same ({label}): the run would train "
+                "twice; give each member its own values"
+            )
     return [config.member(axes, i) for i in range(size)]
+
+
+def _frozen(value: Any) -> Any:
+    """A sweep value comparable by value: per-constraint lists as tuples, numbers as floats."""
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen(v) for v in value)
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        return float(value)
+    return value
 
 
 def _divergence_message(metrics, axes, member: int, index: int) -> str:

@@ -316,6 +316,11 @@ def bad_inputs(r):
         (["sweep"], 2, "--sweep/--grid: give at least one axis"),
         (["sweep", "--sweep", "seed=0", "--grid", "seed=1,2"], 2, "seed: is both"),
         (["sweep", "--grid", "seed=0,0"], 2, "seed: a grid axis repeats 0"),
+        (
+            ["sweep", "--sweep", "seed=1,1", "--sweep", "lagrange_init=0,0"],
+            2,
+            "sweep axes: members 0 and 1 are the same (seed=1, lagrange_init=0.0)",
+        ),
         (["train", "--constraint-policy", "mean"], 2, "constraint_policy: must be one of"),
         (
             [
@@ -414,6 +419,7 @@ def test_the_same_bad_inputs_raise_typed_exceptions_through_the_api(runs):
         (lambda: rcpo_jax.sweep(tiny), ValueError, "give at least one axis"),
         (lambda: rcpo_jax.grid(seed=3), ValueError, "seed: a grid axis"),
         (lambda: rcpo_jax.grid(seed=[0, 1, 0]), ValueError, "seed: a grid axis repeats 0"),
+        (lambda: rcpo_jax.sweep(tiny, seed=[0, 1, 0]), ValueError, "members 0 and 2 are"),
         (lambda: rcpo_jax.train(tiny, chunk_updates=0), ValueError, "chunk_updates"),
         (lambda: rcpo_jax.train(tiny, resume=True), ValueError, "run_dir: resume"),
         (lambda: rcpo_jax.train(tiny, eval_every=1, eval_episodes=0), ValueError, "eval_episodes"),
