@@ -9,7 +9,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from rcpo_jax import acting
+from rcpo_jax import acting, suggest
 from rcpo_jax.config import Config
 from rcpo_jax.envs.base import Env
 
@@ -104,8 +104,9 @@ def evaluate(
     own = acting.make_env(config).simulator
     if simulator not in (None, own, *reference.SIMULATORS):
         raise ValueError(
-            f"simulator: must be None (the env's own, {own!r} for {config.env!r}) or 'mujoco' "
-            f"(got {simulator!r})"
+            f"simulator: must be {own!r} (what {config.env!r} trained on; None or leaving it out "
+            f"picks it too) or 'mujoco' (got {simulator!r})"
+            f"{suggest.hint(simulator, (own, 'mujoco'))}"
         )
     if simulator == "mjx" and own != "mjx":
         raise ValueError(

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rcpo_jax import jsonio, presets
+from rcpo_jax import jsonio, presets, suggest
 from rcpo_jax import progress as progress_lib
 from rcpo_jax.acting import make_env
 from rcpo_jax.compiling import compiled, enable_compilation_cache, member_sharding, state_shapes
@@ -72,10 +72,12 @@ class RunOptions:
         if self.on_divergence not in ("raise", "freeze"):
             raise ValueError(
                 f"on_divergence: must be 'raise' or 'freeze' (got {self.on_divergence!r})"
+                f"{suggest.hint(self.on_divergence, ('raise', 'freeze'))}"
             )
         if self.progress not in (False, True, None, *progress_lib.STYLES):
             raise ValueError(
                 f"progress: must be False, True, 'table' or 'bar' (got {self.progress!r})"
+                f"{suggest.hint(self.progress, progress_lib.STYLES)}"
             )
         for name in ("checkpoint_every", "eval_every", "eval_episodes"):
             value = getattr(self, name)

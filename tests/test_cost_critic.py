@@ -146,7 +146,7 @@ def test_mujoco_c_evaluation_matches_mjx():
 def test_bad_advantage_and_simulator_are_named():
     with pytest.raises(ValueError, match="advantage: must be one of"):
         Config(advantage="critic")
-    with pytest.raises(ValueError, match="simulator: must be None"):
+    with pytest.raises(ValueError, match="simulator: must be 'jax'"):
         rcpo_jax.evaluate({}, Config(), simulator="bullet")
     with pytest.raises(ValueError, match="simulator: 'mujoco' is available"):
         rcpo_jax.evaluate({}, Config(), simulator="mujoco")

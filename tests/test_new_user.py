@@ -98,7 +98,7 @@ def test_train_and_sweep_say_what_they_take(config, hint):
 def test_evaluate_of_bare_params_asks_for_their_config():
     with pytest.raises(ValueError, match="config: evaluate.* or a Policy"):
         rcpo_jax.evaluate({"actor": np.zeros(3)})
-    with pytest.raises(ValueError, match="simulator: must be None"):
+    with pytest.raises(ValueError, match="simulator: must be 'jax'"):
         rcpo_jax.evaluate({}, Config(), simulator="bullet")
 
 
@@ -325,6 +325,13 @@ def test_the_python_api_names_the_name_meant_too():
         rcpo_jax.envs.make("halfcheetah-velocity")
     with pytest.raises(ValueError, match=r"\(got 'pong'\); an env of your own"):
         Config(env="pong")  # nothing near: no guess
+    tiny = Config(total_timesteps=512, num_envs=8, num_steps=32)
+    with pytest.raises(ValueError, match=r"did you mean freeze\?"):
+        rcpo_jax.train(tiny, on_divergence="frezze")  # refused before anything compiles
+    with pytest.raises(ValueError, match=r"did you mean bar\?"):
+        rcpo_jax.train(tiny, progress="bra")
+    with pytest.raises(ValueError, match=r"simulator: must be 'jax' .*did you mean jax\?"):
+        rcpo_jax.evaluate({}, tiny, simulator="jx")
 
 
 def test_integer_flags_take_scientific_notation_when_it_is_a_whole_number(capsys):
