@@ -141,10 +141,10 @@ def check_axes(config: Config, axes: dict[str, Sequence[Any]]) -> list[Config]:
     if len(set(lengths.values())) > 1:
         raise ValueError(f"sweep axes: must all have the same length (got {lengths})")
     size = next(iter(lengths.values()))
-    members = [tuple(_frozen(v[i]) for v in axes.values()) for i in range(size)]
-    for i, member in enumerate(members):
-        if member in members[:i]:
-            j = members.index(member)
+    first: dict[tuple, int] = {}  # each member's values -> the first position holding them
+    for i in range(size):
+        j = first.setdefault(tuple(_frozen(v[i]) for v in axes.values()), i)
+        if j != i:
             label = ", ".join(f"{k}={v[i]!r}" for k, v in axes.items())
             raise ValueError(
                 f"sweep axes: members {j} and {i} are the same ({label}): the run would train "
@@ -154,12 +154,14 @@ def check_axes(config: Config, axes: dict[str, Sequence[Any]]) -> list[Config]:
 
 
 def _frozen(value: Any) -> Any:
-    """A sweep value comparable by value: per-constraint lists as tuples, numbers as floats."""
-    if isinstance(value, (list, tuple)):
-        return tuple(_frozen(v) for v in value)
-    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
-        return float(value)
-    return value
+    """A sweep value comparable and hashable by value: numbers, per-constraint lists, tuples and
+    arrays as tuples of floats; anything else (a name) as it is."""
+    if isinstance(value, (str, bytes)):
+        return value
+    try:
+        return tuple(np.ravel(np.asarray(value, np.float64)).tolist())
+    except (TypeError, ValueError):
+        return value
 
 
 def _divergence_message(metrics, axes, member: int, index: int) -> str:

@@ -535,3 +535,16 @@ def test_check_run_dir_refuses_as_run_dir_would_and_creates_nothing(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(FileExistsError, match="not a directory"):
         rundir.check_run_dir(str(tmp_path / "file"), config, None, resume=False)
+
+
+def test_repeated_members_are_found_by_value_whatever_the_values_type():
+    """Arrays, tuples and numpy scalars compare by value: distinct members pass, equal ones
+    (however written) are refused."""
+    from rcpo_jax.runner import check_axes
+
+    two = Config(env="cartpole_position_angle")
+    assert len(check_axes(two, {"cost_limit": [np.array([1.0, 1.0]), np.array([-2, 0.05])]})) == 2
+    with pytest.raises(ValueError, match="members 0 and 1 are the same"):
+        check_axes(two, {"cost_limit": [np.array([1.0, 1.0]), (1, 1.0)]})
+    with pytest.raises(ValueError, match="members 0 and 1 are the same"):
+        check_axes(two, {"seed": [0, np.int64(0)]})
