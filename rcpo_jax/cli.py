@@ -169,10 +169,11 @@ def config_from_args(
 def _deployed_c_unread(config: Config) -> bool:
     """Whether a run's deployed-policy rollout feeds nothing: a fixed multiplier and a policy
     update without a constraint gap of its own (CPO's and PCPO's read C)."""
-    gains = (config.lagrange_lr, config.pid_kp, config.pid_kd)
-    fixed = not np.any(np.concatenate([np.ravel(g) for g in gains]))
-    return config.constraint_policy == "deployed" and fixed and config.policy_update not in (
-        "cpo", "pcpo")  # fmt: skip
+    return (
+        config.constraint_policy == "deployed"
+        and not config.learns_multiplier
+        and config.policy_update not in ("cpo", "pcpo")
+    )
 
 
 def _given_fields(args: argparse.Namespace) -> dict[str, Any]:
@@ -279,7 +280,7 @@ def summary(result) -> str:
     header = ["member (final values)", "return", "cost/step", "lambda", "C last 10%", "limit"]
     rows = []
     for i, label in enumerate(labels):
-        limit = (result.axes or {}).get("cost_limit", [config.effective_cost_limit] * (i + 1))[i]
+        limit = config.member(result.axes, i).effective_cost_limit
         rows.append([
             label,
             _fmt(m["episode_return"][i, -1], ".2f"),

@@ -413,6 +413,12 @@ class Config:
         return tuple((name, getattr(self, name)) for name in static_field_names())
 
     @property
+    def learns_multiplier(self) -> bool:
+        """Whether lambda moves in training: a nonzero lagrange_lr, pid_kp or pid_kd (any
+        constraint's)."""
+        return any(np.any(np.asarray(g) != 0) for g in (self.lagrange_lr, self.pid_kp, self.pid_kd))
+
+    @property
     def effective_cost_limit(self) -> float | tuple[float, ...]:
         """cost_limit, or the env's default when it is None."""
         if self.cost_limit is not None:
@@ -601,9 +607,11 @@ def foreign_defaults(config: Config) -> list[tuple[str, str, Any, Any]]:
     out = []
     for name in field_names():
         origin = config._origins.get(name, DEFAULTS_ENV)
-        if name == "env" or origin is CHOSEN or _origin_env(origin) == config.env:
+        if name == "env" or origin is CHOSEN:
             continue
         source = _origin_env(origin)
+        if source == config.env:
+            continue
         kin = _family(source) is not None and _family(source) == _family(config.env)
         if kin and name != "cost_limit":
             continue

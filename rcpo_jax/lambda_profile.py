@@ -273,7 +273,7 @@ def _rules(config: Config, learned: bool | Mapping[str, Mapping[str, Any]]) -> d
                 )
             )
         member = config.replace(**fields)
-        if not (member.lagrange_lr > 0 or member.pid_kp > 0 or member.pid_kd > 0):
+        if not member.learns_multiplier:
             if name == "learned" and not fields:  # learned=True on a fixed-lambda config
                 return {}
             raise ValueError(
