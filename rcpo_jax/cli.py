@@ -498,7 +498,7 @@ def _unrecognized(
     """What `unknown` arguments of `command` are, with the nearest known flags (and, for a
     value given to a switch, `--anneal-lr false`, how to write it)."""
     sub = parser.commands[command]
-    known = [o for a in sub._actions for o in a.option_strings if o.startswith("--")]
+    known = sorted(_long_flags(sub))
     text = f"unrecognized arguments: {' '.join(unknown)}"
     switches = {
         o: a.option_strings
@@ -509,10 +509,38 @@ def _unrecognized(
     for flag, value in zip(argv, argv[1:], strict=False):
         if flag in switches and value.lower() in _TRUTH_WORDS and value in unknown:
             return f"{text}; {_switch_advice(*switches[flag])} (see {sub.prog} --help)"
-    near = [m for flag in unknown if flag.startswith("--") for m in nearest_flags(flag, known)]
+    flags = [flag.split("=", 1)[0] for flag in unknown if flag.startswith("--")]
+    elsewhere = {
+        flag: [name for name, other in parser.commands.items() if flag in _long_flags(other)]
+        for flag in flags
+        if flag not in known
+    }
+    for flag in flags:
+        if flag in _PYTHON_KEYWORDS and _PYTHON_KEYWORDS[flag][0] in known:
+            return f"{text}; {_PYTHON_KEYWORDS[flag][1]} (see {sub.prog} --help)"
+        if elsewhere.get(flag):
+            names = " / ".join(f"`{parser.prog} {c}`" for c in elsewhere[flag])
+            text += f"; {flag} is an option of {names}, not of `{command}`"
+            return f"{text} (see {sub.prog} --help)"
+    near = [m for flag in flags for m in nearest_flags(flag, known)]
     if near:
         text += f"; did you mean {' / '.join(dict.fromkeys(near))}?"
     return f"{text} (see {sub.prog} --help)"
+
+
+# Python's keyword arguments that the command line spells otherwise: flag -> (a flag that
+# must exist for the advice to hold, the advice).
+_PYTHON_KEYWORDS = {
+    "--progress": (
+        "--bar",
+        "the command line prints a progress line per chunk by default; --bar draws a bar, "
+        "--quiet prints none (Python's train(progress=...))",
+    ),
+}
+
+
+def _long_flags(sub: argparse.ArgumentParser) -> set[str]:
+    return {o for a in sub._actions for o in a.option_strings if o.startswith("--")}
 
 
 def help_defaults(argv: list[str]) -> tuple[Config, str] | None:

@@ -536,9 +536,9 @@ def check_field_names(names: Any, options: Sequence[str] = ()) -> None:
     if unknown:
         also = f" nor an option ({', '.join(options)})" if options else ""
         hint = suggest.hint(unknown[0], [*field_names(), *options])
-        raise UnknownFieldError(
-            f"{unknown[0]}: not a Config field{also}{hint} (fields are {field_names()})"
-        )
+        # With a near name, that is the answer; without one, every field (docs/config.md too).
+        where = " (every field: docs/config.md)" if hint else f" (fields are {field_names()})"
+        raise UnknownFieldError(f"{unknown[0]}: not a Config field{also}{hint}{where}")
 
 
 # Where each field's value came from, so that a run can tell an env trained on another env's

@@ -331,6 +331,15 @@ def test_cli_help_shows_the_presets_defaults_and_switches_refuse_values(capsys):
     with pytest.raises(SystemExit):  # no abbreviations: the nearest flag instead
         main(["train", "--total-timestep", "8192"])
     assert "did you mean --total-timesteps?" in capsys.readouterr().err
+    # Another command's flag names that command; Python's progress= names the flags.
+    for argv, said in (
+        (["train", "--grid", "seed=0,1"], "--grid is an option of `python -m rcpo_jax sweep`"),
+        (["eval", "--sweep=seed=1"], "--sweep is an option of `python -m rcpo_jax sweep`"),
+        (["train", "--progress", "bar"], "--bar draws a bar, --quiet prints none"),
+    ):
+        with pytest.raises(SystemExit):
+            main(argv)
+        assert said in capsys.readouterr().err
     advice = (
         "--anneal-lr is a switch and takes no value: write --anneal-lr for true, "
         "--no-anneal-lr for false"

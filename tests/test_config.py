@@ -57,9 +57,12 @@ def test_unknown_field():
     # The constructor itself names it too (a ValueError, and a TypeError as Python's own).
     with pytest.raises(
         ValueError,
-        match=r"lagrange_lrr: not a Config field; did you mean lagrange_lr\b.*\(fields are \[",
+        match=r"lagrange_lrr: not a Config field; did you mean lagrange_lr\b.*\(every field: ",
     ):
         Config(lagrange_lrr=0.1)
+    # Without a near name, the whole list.
+    with pytest.raises(ValueError, match=r"zzz: not a Config field \(fields are \['env', "):
+        Config(zzz=0.1)
     with pytest.raises(TypeError, match="lagrange_lrr"):
         Config(lagrange_lrr=0.1)
 
