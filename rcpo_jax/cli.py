@@ -13,6 +13,7 @@ import os
 import re
 import sys
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,7 @@ from rcpo_jax.acting import make_env
 from rcpo_jax.algorithms import ALGORITHMS
 from rcpo_jax.config import (
     Config,
+    field_allowed,
     field_help,
     field_names,
     field_type,
@@ -39,21 +41,15 @@ def per_constraint_value(text: str) -> float | tuple[float, ...]:
     return parts[0] if len(parts) == 1 else tuple(parts)
 
 
-per_constraint_value.__name__ = "number or numbers separated by ',' or ':'"
-
-
 def whole_number(text: str) -> int:
     """`1000000`, `1_000_000` or `1e6` -> 1000000: an integer, also in scientific notation."""
     try:
         return int(text)
     except ValueError:
-        value = float(text)  # ValueError: argparse says "invalid integer value"
+        value = float(text)  # ValueError: _naming says what the field takes
         if not value.is_integer():
             raise ValueError(text) from None
         return int(value)
-
-
-whole_number.__name__ = "integer"
 
 
 def add_config_flags(
@@ -82,6 +78,7 @@ def add_config_flags(
         f"config fields (static fields shape the program; defaults shown: {source})"
     )
     help_text = field_help()
+    allowed = field_allowed()
     for field in dataclasses.fields(Config):
         flag = "--" + field.name.replace("_", "-")
         kind = "static" if field.name in static_field_names() else "traced"
@@ -98,16 +95,34 @@ def add_config_flags(
                 help=text,
             )
         elif ftype is tuple:
+            parse = _naming(int, "integers", allowed[field.name])
             group.add_argument(
-                flag, dest=field.name, default=None, type=int, nargs="+", metavar="N", help=text
+                flag, dest=field.name, default=None, type=parse, nargs="+", metavar="N", help=text
             )
         elif field.name in per_constraint_field_names():
-            group.add_argument(
-                flag, dest=field.name, default=None, type=per_constraint_value, help=text
-            )
-        else:
-            parse = whole_number if ftype is int else ftype
+            word = "a number, or one per constraint (a,b or a:b)"
+            parse = _naming(per_constraint_value, word, allowed[field.name])
             group.add_argument(flag, dest=field.name, default=None, type=parse, help=text)
+        else:
+            parse = {int: whole_number, float: float}.get(ftype)
+            if parse is not None:
+                word = "an integer (1e6 and 1_000_000 too)" if ftype is int else "a number"
+                parse = _naming(parse, word, allowed[field.name])
+            group.add_argument(flag, dest=field.name, default=None, type=parse or ftype, help=text)
+
+
+def _naming(parse: Callable[[str], Any], word: str, allowed: Any) -> Callable:
+    """`parse`, whose failure says the form the field takes and its allowed values (as
+    Config's own errors do; argparse names the flag) instead of "invalid float value"."""
+
+    def parsed(text: str) -> Any:
+        try:
+            return parse(text)
+        except ValueError:
+            also = f"; allowed: {allowed}" if allowed else ""
+            raise argparse.ArgumentTypeError(f"must be {word}{also} (got {text!r})") from None
+
+    return parsed
 
 
 def config_from_args(

@@ -343,7 +343,9 @@ def test_integer_flags_take_scientific_notation_when_it_is_a_whole_number(capsys
     for text in ("2.5e0", "1e-3", "eight"):
         with pytest.raises(SystemExit):
             main(["train", "--num-envs", text])
-        assert f"--num-envs: invalid integer value: '{text}'" in capsys.readouterr().err
+        said = "--num-envs: must be an integer (1e6 and 1_000_000 too); allowed: a positive"
+        err = capsys.readouterr().err
+        assert said in err and f"(got '{text}')" in err
 
 
 def test_a_sweep_axis_spelled_nearly_right_gets_the_field_meant(capsys):
