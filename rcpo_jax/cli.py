@@ -641,8 +641,10 @@ def _policy_from(args):
     flag, where = ("--policy", args.policy) if args.policy else ("--run-dir", args.run_dir)
     if not os.path.exists(where):
         raise FileNotFoundError(f"{flag}: {where} does not exist")
-    path = args.policy or os.path.join(args.run_dir, "policy")
-    return load(path, member=args.member)
+    try:
+        return load(where, member=args.member)  # a run directory's policy folder too
+    except FileNotFoundError as error:  # load's message, naming the flag given
+        raise FileNotFoundError(str(error).replace("path: ", f"{flag}: ", 1)) from None
 
 
 def _train(args) -> int:

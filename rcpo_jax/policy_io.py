@@ -60,11 +60,27 @@ def save(result: Any, path: str, *, overwrite: bool = False) -> str:
     return path
 
 
+# Where a run directory keeps the policy its finished run saved.
+RUN_POLICY = "policy"
+
+
 def load(path: str, member: int | None = None) -> Policy:
-    """The Policy saved at `path`; for a saved sweep, `member` picks one (required)."""
+    """The Policy saved at `path` (by `Result.save`, or a run directory's, which keeps it in
+    its `policy` folder); for a saved sweep, `member` picks one (required)."""
     meta_path = os.path.join(path, "policy.json")
+    if not os.path.exists(meta_path) and os.path.exists(
+        os.path.join(path, RUN_POLICY, "policy.json")
+    ):
+        return load(os.path.join(path, RUN_POLICY), member)
     if not os.path.exists(meta_path):
-        raise FileNotFoundError(f"path: {path} holds no saved policy (no policy.json)")
+        unfinished = os.path.exists(os.path.join(path, "config.json"))
+        why = (
+            "; a run directory whose run has not finished: its policy is saved when the run "
+            "ends (resume the run to finish it)"
+            if unfinished
+            else ""
+        )
+        raise FileNotFoundError(f"path: {path} holds no saved policy (no policy.json){why}")
     with open(meta_path) as f:
         meta = jsonio.load(f)
     if meta.get("format") != FORMAT:

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rcpo_jax import jsonio, presets, suggest
+from rcpo_jax import jsonio, policy_io, presets, suggest
 from rcpo_jax import progress as progress_lib
 from rcpo_jax.acting import make_env
 from rcpo_jax.compiling import compiled, enable_compilation_cache, member_sharding, state_shapes
@@ -355,7 +355,7 @@ def _result(config, axes, ran: Members, options: RunOptions) -> Result:
         trained_updates=ran.trained_updates,
     )
     if options.run_dir:  # a finished run keeps its final policy in run_dir/policy
-        result.save(os.path.join(options.run_dir, "policy"), overwrite=True)
+        result.save(os.path.join(options.run_dir, policy_io.RUN_POLICY), overwrite=True)
     return result
 
 

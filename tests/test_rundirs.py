@@ -353,7 +353,8 @@ def bad_inputs(r):
         ([*t, "--run-dir", str(r / "garbled"), "--resume"], 1, "config.json cannot be read"),
         (["eval", "--run-dir", run, "--episodes", "0"], 2, "--episodes: must be a positive"),
         (["eval", "--policy", str(r / "nothing")], 2, "--policy: "),
-        (["eval", "--policy", str(r / "notarun")], 2, "holds no saved policy"),
+        (["eval", "--policy", str(r / "notarun")], 2, "--policy: "),
+        (["eval", "--run-dir", str(r / "garbled")], 2, "--run-dir: "),
         (["eval", "--run-dir", str(r / "nothing")], 2, "--run-dir: "),
         ([*t, "--run-dir", str(r / "typo"), "--resume"], 2, "there is no run to resume"),
         ([*t, "--run-dir", sweep, "--resume"], 2, "holds a sweep of 2 members; continue it with"),
@@ -365,6 +366,22 @@ def bad_inputs(r):
         (["plot", "--run-dir", run, "--out", str(r / "taken.json")], 2, "--out: "),
         (["render", "--run-dir", run, "--out", str(r / "taken.json")], 2, "--out: "),
     ]
+
+
+def test_load_takes_a_run_directory_and_says_when_its_run_has_not_finished(runs, tmp_path):
+    run = rcpo_jax.load(str(runs / "run"))
+    saved = rcpo_jax.load(str(runs / "run" / "policy"))
+    assert run.config == saved.config
+    jax.tree.map(np.testing.assert_array_equal, run.params, saved.params)
+    member = rcpo_jax.load(str(runs / "sweep"), member=1)
+    assert member.member == 1 and member.config.seed == 1
+    unfinished = tmp_path / "unfinished"
+    unfinished.mkdir()
+    (unfinished / "config.json").write_text(json.dumps({"config": Config().to_dict()}))
+    with pytest.raises(FileNotFoundError, match="a run directory whose run has not finished"):
+        rcpo_jax.load(str(unfinished))
+    with pytest.raises(FileNotFoundError, match=r"no policy.json\)$"):  # nor a run directory
+        rcpo_jax.load(str(runs / "notarun"))
 
 
 def test_bad_cli_input_gives_one_line_and_an_exit_code(runs, capsys):
