@@ -13,7 +13,10 @@ Each member's cost is kept by two measures, because they differ:
     `constraint_policy='deployed'` it is the deterministic policy's own rollouts' instead.
   - `eval_cost`: what a user deploys, the per-step cost of the deterministic policy's
     evaluation episodes.
-The return is always the deterministic evaluation's. For each measure the fixed lambdas'
+The return is always the deterministic evaluation's; beside it each member keeps its spread
+over the episodes (`return_std`: a policy whose mean action fails from some starts shows
+there) and the same episodes' starts played with sampled actions, the policy as trained
+(`sampled_return`, `sampled_cost`). For each measure the fixed lambdas'
 means, joined in lambda order, are the empirical front; `front_at_limit` interpolates its
 return at the cost limit, and every learned member's return is reported as a fraction of it.
 
@@ -113,6 +116,10 @@ class LambdaProfile:
     cost_limit: float
     result: Result | None  # the sweep (None for a merged profile: see `programs`)
     programs: list[dict[str, Any]]  # per compiled sweep: config, rules, seconds
+    # [members] each, from the evaluation's episodes (None where not measured):
+    return_stds: np.ndarray | None = None  # the deterministic return's std over episodes
+    sampled_returns: np.ndarray | None = None  # mean return with sampled actions
+    sampled_costs: np.ndarray | None = None  # their cost per step
 
     def __repr__(self) -> str:
         return f"LambdaProfile({len(self.rules)} members, cost limit {self.cost_limit:g})"
@@ -150,6 +157,15 @@ class LambdaProfile:
             for m, f in front.items()
         }
 
+    def _sampled(self) -> dict[str, np.ndarray]:
+        """The per-member statistics beyond the two costs that this profile measured."""
+        named = {
+            "return_std": self.return_stds,
+            "sampled_return": self.sampled_returns,
+            "sampled_cost": self.sampled_costs,
+        }
+        return {name: values for name, values in named.items() if values is not None}
+
     def rows(self) -> list[dict[str, Any]]:
         """One dict per member; learned ones with their return as a fraction of each front."""
         front = self.front()
@@ -163,6 +179,7 @@ class LambdaProfile:
                 "return": float(self.returns[i]),
                 "train_cost": _number(self.train_costs[i]),
                 "eval_cost": _number(self.eval_costs[i]),
+                **{name: _number(values[i]) for name, values in self._sampled().items()},
             }
             if rule != "fixed":
                 row.update(self._fractions(self.returns[i], front))
@@ -187,6 +204,9 @@ class LambdaProfile:
                 cost = float(np.mean(self._costs(measure)[idx]))
                 row[f"{measure}_cost"] = _number(cost)
                 row[f"meets_limit_{measure}"] = bool(cost <= self.cost_limit)
+            for name, values in self._sampled().items():
+                if name != "return_std":  # a std over episodes: its mean over seeds hides it
+                    row[name] = _number(float(np.mean(values[idx])))
             if rule != "fixed":
                 row.update(self._fractions(row["return"], front))
             out.append(row)
@@ -238,6 +258,11 @@ class LambdaProfile:
             cost_limit=self.cost_limit,
             result=None,
             programs=self.programs + other.programs,
+            **{
+                field: None if mine is None or theirs is None else np.concatenate([mine, theirs])
+                for field in ("return_stds", "sampled_returns", "sampled_costs")
+                for mine, theirs in [(getattr(self, field), getattr(other, field))]
+            },
         )
 
     def plot(self, path: str, *, overwrite: bool = False) -> str:
@@ -331,6 +356,7 @@ def profile(
     }
     result = sweep(config, **options, **axes)
     stats = evaluate(result, num_episodes=eval_episodes)
+    sampled = evaluate(result, num_episodes=eval_episodes, deterministic=False)
     final = result.metrics["lagrange_multiplier"][:, -1]
     return LambdaProfile(
         config=config,
@@ -345,6 +371,9 @@ def profile(
         train_costs=last_tenth_mean(result.metrics["constraint"]),
         cost_limit=float(config.effective_cost_limit),
         result=result,
+        return_stds=np.array([s["return_std"] for s in stats]),
+        sampled_returns=np.array([s["return_mean"] for s in sampled]),
+        sampled_costs=np.array([s["cost_per_step_mean"] for s in sampled]),
         programs=[
             {
                 "config": config.to_dict(),

@@ -92,7 +92,19 @@ def test_tiny_cartpole_profile_keeps_both_measures_of_several_rules(tmp_path):
     stats = rcpo_jax.evaluate(result, num_episodes=2)
     np.testing.assert_allclose(prof.eval_costs, [s["cost_per_step_mean"] for s in stats])
     np.testing.assert_allclose(prof.returns, [s["return_mean"] for s in stats])
+    np.testing.assert_allclose(prof.return_stds, [s["return_std"] for s in stats])
+    # Beside it, the same starts with sampled actions (the policy as trained).
+    sampled = rcpo_jax.evaluate(result, num_episodes=2, deterministic=False)
+    np.testing.assert_allclose(prof.sampled_returns, [s["return_mean"] for s in sampled])
+    np.testing.assert_allclose(prof.sampled_costs, [s["cost_per_step_mean"] for s in sampled])
+    assert not np.allclose(prof.sampled_costs, prof.eval_costs)  # another policy's episodes
+    for i, row in enumerate(prof.rows()):
+        assert (row["return_std"], row["sampled_return"], row["sampled_cost"]) == pytest.approx(
+            (prof.return_stds[i], prof.sampled_returns[i], prof.sampled_costs[i])
+        )
     means = prof.means()
+    assert [m["sampled_return"] for m in means] == pytest.approx(list(prof.sampled_returns))
+    assert "return_std" not in means[0]
     assert [m["rule"] for m in means] == ["fixed", "fixed", *RULES]
     for measure, costs in (("train", prof.train_costs), ("eval", prof.eval_costs)):
         front = front_at_limit([0.0, 1.0], costs[:2], prof.returns[:2], -1.0)
@@ -134,6 +146,16 @@ def test_ppo_lag_merges_beside_the_front_of_the_first_program(tmp_path):
     assert rows["PPO-Lag"]["meets_limit_train"] is False and rows["PPO-Lag"]["meets_limit_eval"]
     assert rows["RCPO"]["train_cost"] == -1.2
     assert os.path.getsize(both.plot(str(tmp_path / "merged.png"))) > 20_000
+    assert both.sampled_returns is None and "sampled_return" not in both.rows()[0]
+    # The sampled evaluation and the episodes' spread merge where both profiles have them.
+    extra = {"return_stds": [1.0, 2.0, 3.0], "sampled_returns": [190.0, 90.0, 110.0],
+             "sampled_costs": [0.1, -1.9, -1.1]}  # fmt: skip
+    lag_extra = {"return_stds": [4.0], "sampled_returns": [130.0], "sampled_costs": [-0.8]}
+    both = dataclasses.replace(rcpo, **{k: np.array(v) for k, v in extra.items()}).merge(
+        dataclasses.replace(lag, **{k: np.array(v) for k, v in lag_extra.items()})
+    )
+    np.testing.assert_array_equal(both.sampled_returns, [190.0, 90.0, 110.0, 130.0])
+    assert both.rows()[3]["return_std"] == 4.0 and both.means()[3]["sampled_cost"] == -0.8
     with pytest.raises(ValueError, match="both profiles have fixed lambdas"):
         rcpo.merge(rcpo)
     with pytest.raises(ValueError, match="rule 'PPO-Lag' is in both"):
