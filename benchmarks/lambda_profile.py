@@ -1,11 +1,11 @@
 """The lambda profile: fixed lambdas against learned multipliers, return against both costs.
 
     python -m benchmarks.lambda_profile [--preset cartpole-seed] [--lambdas 0 0.1 1 10]
-        [--seeds 3] [--rcpo-lr 0.02 0.1] [--pid KI KP KD] [--ppo-lag-lr 0.02]
+        [--seeds 3] [--rcpo-lr 0.02 0.1] [--pid KI KP KD ...] [--ppo-lag-lr 0.02]
         [--set NAME=VALUE ...] [--run-dir DIR [--chunk-updates N]]
 
 One sweep (`rcpo_jax.profile`): every fixed lambda and the learned rules (RCPO at each
-`--rcpo-lr`, the PID rule of `--pid`; with neither, the preset's own multiplier), `--seeds`
+`--rcpo-lr`, the PID rule of each `--pid`; with neither, the preset's own multiplier), `--seeds`
 seeds each. `--ppo-lag-lr` adds PPO-Lag (advantage='cost_critic' is static, so another
 program) as a second profile merged into the first. Each member's cost by both measures (the
 multiplier's C over the last 10% of updates; the deterministic evaluation), the front's
@@ -25,11 +25,10 @@ from benchmarks.common import preset_config, table, write
 from rcpo_jax.lambda_profile import plot_profile
 
 
-def learned_rules(rcpo_lrs, pid) -> dict[str, dict] | bool:
+def learned_rules(rcpo_lrs, pids) -> dict[str, dict] | bool:
     """The rules sharing the fixed lambdas' program; True (the preset's) when none given."""
     rules = {f"RCPO lr={lr:g}": {"lagrange_lr": lr} for lr in rcpo_lrs}
-    if pid:
-        ki, kp, kd = pid
+    for ki, kp, kd in pids or ():
         rules[f"PID K_i={ki:g} K_p={kp:g} K_d={kd:g}"] = dict(lagrange_lr=ki, pid_kp=kp, pid_kd=kd)
     return rules or True
 
@@ -40,7 +39,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--lambdas", type=float, nargs="+", default=[0, 0.1, 0.3, 1, 3, 10])
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--rcpo-lr", type=float, nargs="*", default=[])
-    p.add_argument("--pid", type=float, nargs=3, default=None, metavar=("KI", "KP", "KD"))
+    p.add_argument(
+        "--pid", type=float, nargs=3, action="append", default=None, metavar=("KI", "KP", "KD"),
+        help="a PID rule (repeatable: several gains in the one program)",
+    )  # fmt: skip
     p.add_argument("--ppo-lag-lr", type=float, default=None, help="add PPO-Lag at this lr")
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")

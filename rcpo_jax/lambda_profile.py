@@ -18,7 +18,10 @@ over the episodes (`return_std`: a policy whose mean action fails from some star
 there) and the same episodes' starts played with sampled actions, the policy as trained
 (`sampled_return`, `sampled_cost`). For each measure the fixed lambdas'
 means, joined in lambda order, are the empirical front; `front_at_limit` interpolates its
-return at the cost limit, and every learned member's return is reported as a fraction of it.
+return at the cost limit, and every learned member's return is reported as a fraction of it
+(`fraction_of_front_*`) and of the front at the member's own cost
+(`fraction_of_front_at_own_cost_*`): the second is how far below the front the member is,
+the first adds what it left of the budget unused.
 
 Learned rows are named rules that share the fixed lambdas' program: any traced fields
 (`learned={"RCPO lr 0.02": {"lagrange_lr": 0.02}, "PID": {"lagrange_lr": 0.02, "pid_kp":
@@ -138,24 +141,32 @@ class LambdaProfile:
             groups.setdefault((rule, lam if rule == "fixed" else None), []).append(i)
         return groups
 
-    def front(self) -> dict[str, dict[str, Any] | None]:
-        """Per measure ('train', 'eval'): the fixed lambdas' front at the limit, or None."""
+    def front(self, at: Mapping[str, float] | None = None) -> dict[str, dict[str, Any] | None]:
+        """Per measure ('train', 'eval'): the fixed lambdas' front at the limit (or at the cost
+        `at[measure]`), or None where the grid does not reach it."""
         fixed = [(lam, idx) for (rule, lam), idx in self._groups().items() if rule == "fixed"]
         return {
             measure: front_at_limit(
                 [lam for lam, _ in fixed],
                 [np.mean(self._costs(measure)[idx]) for _, idx in fixed],
                 [np.mean(self.returns[idx]) for _, idx in fixed],
-                self.cost_limit,
+                self.cost_limit if at is None else at[measure],
             )
             for measure in MEASURES
         }
 
-    def _fractions(self, value: float, front: dict) -> dict[str, float | None]:
-        return {
-            f"fraction_of_front_{m}": None if f is None else float(value / f["return"])
-            for m, f in front.items()
-        }
+    def _fractions(self, value: float, costs: Mapping[str, float]) -> dict[str, float | None]:
+        """`value` as a share of each measure's front at the limit, and of the front at the
+        member's own cost there: the second says how far below the front it is, the first
+        adds the budget it left unused (a member under the limit, on the front, is 1 and
+        less)."""
+        out = {}
+        for name, front in (("", self.front()), ("_at_own_cost", self.front(at=costs))):
+            for m, f in front.items():
+                out[f"fraction_of_front{name}_{m}"] = (
+                    None if f is None else float(value / f["return"])
+                )
+        return out
 
     def _sampled(self) -> dict[str, np.ndarray]:
         """The per-member statistics beyond the two costs that this profile measured."""
@@ -168,7 +179,6 @@ class LambdaProfile:
 
     def rows(self) -> list[dict[str, Any]]:
         """One dict per member; learned ones with their return as a fraction of each front."""
-        front = self.front()
         out = []
         for i, rule in enumerate(self.rules):
             row = {
@@ -182,13 +192,13 @@ class LambdaProfile:
                 **{name: _number(values[i]) for name, values in self._sampled().items()},
             }
             if rule != "fixed":
-                row.update(self._fractions(self.returns[i], front))
+                costs = {m: self._costs(m)[i] for m in MEASURES}
+                row.update(self._fractions(self.returns[i], costs))
             out.append(row)
         return out
 
     def means(self) -> list[dict[str, Any]]:
         """Mean return and both costs per fixed lambda (over seeds), then per learned rule."""
-        front = self.front()
         out = []
         for (rule, lam), idx in self._groups().items():
             row = {
@@ -208,7 +218,8 @@ class LambdaProfile:
                 if name != "return_std":  # a std over episodes: its mean over seeds hides it
                     row[name] = _number(float(np.mean(values[idx])))
             if rule != "fixed":
-                row.update(self._fractions(row["return"], front))
+                costs = {m: float(np.mean(self._costs(m)[idx])) for m in MEASURES}
+                row.update(self._fractions(row["return"], costs))
             out.append(row)
         return out
 

@@ -145,6 +145,15 @@ def test_ppo_lag_merges_beside_the_front_of_the_first_program(tmp_path):
     # -0.9 is over the limit -1 in training, -1.1 under it in evaluation.
     assert rows["PPO-Lag"]["meets_limit_train"] is False and rows["PPO-Lag"]["meets_limit_eval"]
     assert rows["RCPO"]["train_cost"] == -1.2
+    # At the member's own cost: RCPO's -1.2 in training is 0.6 of the way from 0 to -2 (the
+    # front 140 there), its -1.3 in evaluation 0.8 of the way from -0.5 to -1.5 (120): on the
+    # evaluation's front, with budget left; PPO-Lag's -0.9 / -1.1 give 155 / 140.
+    assert rows["RCPO"]["fraction_of_front_at_own_cost_train"] == pytest.approx(120 / 140)
+    assert rows["RCPO"]["fraction_of_front_at_own_cost_eval"] == pytest.approx(1.0)
+    assert rows["PPO-Lag"]["fraction_of_front_at_own_cost_train"] == pytest.approx(135 / 155)
+    assert rows["PPO-Lag"]["fraction_of_front_at_own_cost_eval"] == pytest.approx(135 / 140)
+    member = both.rows()[2]  # one seed: the member's row says the same as its rule's mean
+    assert member["fraction_of_front_at_own_cost_train"] == pytest.approx(120 / 140)
     assert os.path.getsize(both.plot(str(tmp_path / "merged.png"))) > 20_000
     assert both.sampled_returns is None and "sampled_return" not in both.rows()[0]
     # The sampled evaluation and the episodes' spread merge where both profiles have them.
