@@ -31,6 +31,10 @@ share of the budget (shares scaled up when the sections asked for with `--only` 
 than the whole) plus what the section before it left unused of its own; the summary says
 what ran, how long it took and what was skipped.
 
+Sections whose script checkpoints (`RESUMABLE`) train into `--runs`/<section> (a folder under
+the system's temp directory by default): the same call again on the same warm machine resumes
+a section that was cut short, instead of training it from the start.
+
 `--toy` runs every section through its script end to end on CartPole at CPU-test size (the
 scripts' table, JSON, figure and archive paths; the envs' own programs are the library
 tests'). `--check` parses every section's device command line and its toy one with the
@@ -52,6 +56,7 @@ import shutil
 import subprocess
 import sys
 import tarfile
+import tempfile
 import time
 
 from benchmarks.common import preset_config, table
@@ -67,7 +72,9 @@ FINE_RULES = "--rcpo-lr 0.02 0.1 --pid 0.02 0.2 0 --ppo-lag-lr 0.02"
 # share of the budget it may use), in priority order.
 SECTIONS = {
     # 6 members x 1e7 steps trained at 183k steps/s on an H100 (2026-12-15): 330 s plus
-    # compile and evaluation; a shorter limit leaves nothing (one sweep).
+    # compile and evaluation; at 166k steps/s (2026-12-21) 362 s of training and 29 s of
+    # evaluation, and a call with 480 s was cut short after training: ask for it alone with
+    # about 575 s. Cut short, it resumes from its checkpoint on the same warm machine (RUNS).
     "velocity_lag": (
         "velocity_table --rows PPO-Lag PID-Lag --steps 10000000",
         f"velocity_table {TOY} --rows PPO-Lag --steps 2048 --no-mujoco",
@@ -127,13 +134,23 @@ SECTIONS = {
 }  # fmt: skip
 
 
-def sections(out: str, toy: bool) -> list[tuple[str, list[str], float, float]]:
+# The scripts that checkpoint into `--run-dir` and resume from it: under the suite each gets
+# RUNS/<section>, so that a section cut short at its budget (after training, say, as
+# velocity_lag was on 2026-12-21) loses only what it did since its last checkpoint when the
+# same call is made again on the same warm machine.
+RESUMABLE = ("velocity_table", "lambda_profile", "learning")
+RUNS = os.path.join(tempfile.gettempdir(), "rcpo_jax-gpu-suite-runs")
+
+
+def sections(out: str, toy: bool, runs: str = RUNS) -> list[tuple[str, list[str], float, float]]:
     """(name, command, seconds it needs at least, share of the budget it may use) by priority."""
     chosen = []
     for name, (full, tiny, minimum, share) in SECTIONS.items():
         line = tiny if toy else full
         if line is not None:
             module, *rest = shlex.split(line)
+            if module in RESUMABLE:
+                rest += ["--run-dir", os.path.join(os.path.abspath(runs), name)]
             # absolute: the sections run in the project's root, not the caller's folder
             command = [sys.executable, "-m", f"benchmarks.{module}", *rest, "--out",
                        os.path.abspath(out)]  # fmt: skip
@@ -163,12 +180,14 @@ def _archive(out: str) -> None:
             os.remove(path)
 
 
-def run_suite(out: str, budget: float, toy: bool = False, only: list[str] | None = None) -> dict:
+def run_suite(
+    out: str, budget: float, toy: bool = False, only: list[str] | None = None, runs: str = RUNS
+) -> dict:
     """Run the sections that fit into `budget` seconds; returns and writes the summary."""
     os.makedirs(out, exist_ok=True)
     start = time.perf_counter()
     rows = []
-    every = sections(out, toy)
+    every = sections(out, toy, runs)
     chosen = [s for s in every if not only or s[0] in only]
     # Shares cap each section's part of the budget; when the sections asked for claim less
     # than all of it (one section alone, say), they are scaled up to use the whole budget.
@@ -255,6 +274,12 @@ def main() -> None:
     parser.add_argument("--budget-seconds", type=float, default=540)
     parser.add_argument("--only", nargs="+", default=None, help="run only these sections")
     parser.add_argument("--toy", action="store_true", help="tiny sizes (the CPU test)")
+    parser.add_argument(
+        "--runs",
+        default=RUNS,
+        help="where resumable sections checkpoint (RUNS/<section>; the same call again "
+        "resumes them) (%(default)s)",
+    )
     args = parser.parse_args()
     if args.check:
         problems = check()
@@ -262,7 +287,7 @@ def main() -> None:
         sys.exit(1 if problems else 0)
     if args.out is None:
         parser.error("--out is required (unless --check)")
-    summary = run_suite(args.out, args.budget_seconds, args.toy, args.only)
+    summary = run_suite(args.out, args.budget_seconds, args.toy, args.only, args.runs)
     failed = [r["section"] for r in summary["sections"] if r["status"].startswith("failed")]
     sys.exit(1 if failed else 0)
 

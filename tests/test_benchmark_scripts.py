@@ -49,23 +49,27 @@ def test_reproduce_cartpole_writes_json_and_figures(tmp_path):
 
 @pytest.mark.timeout(600)
 def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
-    cmd = [sys.executable, "-m", "benchmarks.gpu_suite", "--toy", "--out", str(tmp_path),
-           "--budget-seconds", "500"]  # fmt: skip
+    out, runs = tmp_path / "out", tmp_path / "runs"
+    cmd = [sys.executable, "-m", "benchmarks.gpu_suite", "--toy", "--out", str(out),
+           "--budget-seconds", "500", "--runs", str(runs)]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=560, env=child_env(),
                           cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    summary = json.load(open(tmp_path / "gpu_suite.json"))
+    # The resumable sections checkpointed under --runs (the same call again resumes them).
+    assert sorted(os.listdir(runs)) == ["profile_fine", "velocity_lag"]
+    assert os.listdir(runs / "profile_fine" / "penalized" / "checkpoints")
+    summary = json.load(open(out / "gpu_suite.json"))
     assert [r["section"] for r in summary["sections"]] == [
         "velocity_lag", "seed_figure", "throughput", "compile_time", "profile_fine"
     ]  # fmt: skip
     assert all(r["status"] == "ok" for r in summary["sections"]), summary
     # Three files only (the device returns 8 at most): every section's output is in the tar.
-    assert sorted(os.listdir(tmp_path)) == [
+    assert sorted(os.listdir(out)) == [
         "gpu_suite-results.tar",
         "gpu_suite.json",
         "gpu_suite.log",
     ]
-    with tarfile.open(tmp_path / "gpu_suite-results.tar") as tar:
+    with tarfile.open(out / "gpu_suite-results.tar") as tar:
         names = tar.getnames()
         found = {}
         prefixes = ("velocity_table-", "reproduce_halfcheetah-", "throughput-", "compile_cache-",
@@ -107,12 +111,26 @@ def test_gpu_suite_check_parses_every_device_command_line_and_names_a_bad_one(mo
 
 
 @pytest.mark.timeout(60)
+def test_gpu_suite_gives_each_resumable_section_its_own_run_directory(tmp_path):
+    from benchmarks import gpu_suite
+
+    runs = str(tmp_path / "runs")
+    for name, command, _, _ in gpu_suite.sections(str(tmp_path), toy=False, runs=runs):
+        module = command[2].removeprefix("benchmarks.")
+        given = command[command.index("--run-dir") + 1] if "--run-dir" in command else None
+        assert given == (os.path.join(runs, name) if module in gpu_suite.RESUMABLE else None)
+    resumable = [n for n, c, _, _ in gpu_suite.sections(str(tmp_path), False, runs)
+                 if "--run-dir" in c]  # fmt: skip
+    assert {"velocity_lag", "profile_fine", "learning_fast", "velocity_focops"} <= set(resumable)
+
+
+@pytest.mark.timeout(60)
 def test_gpu_suite_scales_the_shares_of_the_sections_asked_for(tmp_path, monkeypatch):
     from benchmarks import gpu_suite
 
     quick = [sys.executable, "-c", "pass"]
     fake = [("a", quick, 1, 0.5), ("b", quick, 1, 0.25), ("c", quick, 1, 1.0)]
-    monkeypatch.setattr(gpu_suite, "sections", lambda out, toy: fake)
+    monkeypatch.setattr(gpu_suite, "sections", lambda out, toy, runs: fake)
     summary = gpu_suite.run_suite(str(tmp_path / "one"), budget=100.0, only=["a"])
     assert [r["status"] for r in summary["sections"]] == ["ok", "not asked for", "not asked for"]
     log = (tmp_path / "one" / "gpu_suite.log").read_text()
