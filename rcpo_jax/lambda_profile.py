@@ -158,8 +158,8 @@ class LambdaProfile:
     def _fractions(self, value: float, costs: Mapping[str, float]) -> dict[str, float | None]:
         """`value` as a share of each measure's front at the limit, and of the front at the
         member's own cost there: the second says how far below the front it is, the first
-        adds the budget it left unused (a member under the limit, on the front, is 1 and
-        less)."""
+        adds the budget it left unused (a member on the front but under the limit has 1 for
+        the second, less for the first)."""
         out = {}
         for name, front in (("", self.front()), ("_at_own_cost", self.front(at=costs))):
             for m, f in front.items():
