@@ -35,20 +35,33 @@ def learned_rules(rcpo_lrs, pids) -> dict[str, dict] | bool:
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--preset", default="cartpole-seed")
-    p.add_argument("--lambdas", type=float, nargs="+", default=[0, 0.1, 0.3, 1, 3, 10])
-    p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--rcpo-lr", type=float, nargs="*", default=[])
+    p.add_argument("--preset", default="cartpole-seed", help="the Config (%(default)s)")
+    p.add_argument(
+        "--lambdas", type=float, nargs="+", default=[0, 0.1, 0.3, 1, 3, 10],
+        help="the fixed lambdas of the front (%(default)s)",
+    )  # fmt: skip
+    p.add_argument("--seeds", type=int, default=3, help="seeds per lambda and rule (%(default)s)")
+    p.add_argument(
+        "--rcpo-lr", type=float, nargs="*", default=[],
+        help="an RCPO rule at each of these multiplier rates (none: the preset's own rule "
+        "unless --pid is given)",
+    )  # fmt: skip
     p.add_argument(
         "--pid", type=float, nargs=3, action="append", default=None, metavar=("KI", "KP", "KD"),
         help="a PID rule (repeatable: several gains in the one program)",
     )  # fmt: skip
     p.add_argument("--ppo-lag-lr", type=float, default=None, help="add PPO-Lag at this lr")
-    p.add_argument("--eval-episodes", type=int, default=10)
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument(
+        "--eval-episodes", type=int, default=10, help="evaluation episodes per member (%(default)s)"
+    )
+    p.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE",
+        help="a Config field over the preset, e.g. total_timesteps=1000000 (the preset's "
+        "otherwise; repeatable)",
+    )  # fmt: skip
     p.add_argument("--run-dir", default=None, help="checkpoint (and resume) here")
     p.add_argument("--chunk-updates", type=int, default=None, help="updates per checkpoint")
-    p.add_argument("--out", default=None)
+    p.add_argument("--out", default=None, help="folder for the JSON and PNG (benchmarks/results/)")
     return p
 
 

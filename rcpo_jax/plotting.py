@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import warnings
 from collections.abc import Sequence
 from typing import Any
@@ -139,7 +140,8 @@ def plot_panels(
 
 
 def plot(result: Any, path: str, *, overwrite: bool = False) -> str:
-    """Return, cost (cost limit dashed) and lambda of a train or sweep Result, as a PNG.
+    """Return, cost (cost limit dashed) and lambda of a train or sweep Result (or of the run
+    directory it ran in, read with `rcpo_jax.load_run`), as a PNG.
 
     `path` must not exist unless `overwrite=True`; missing parent folders are created (the
     rule of every path the library writes: `rcpo_jax.paths`).
@@ -149,6 +151,15 @@ def plot(result: Any, path: str, *, overwrite: bool = False) -> str:
 
     With several constraints, one row of panels per constraint, each with its own limit.
     """
+    if isinstance(result, (str, os.PathLike)):
+        from rcpo_jax.rundir import load_run
+
+        result = load_run(os.fspath(result))
+    if not hasattr(result, "metrics"):
+        raise TypeError(
+            f"result: plot takes a Result (what train and sweep return) or a run directory's "
+            f"path (got {type(result).__name__})"
+        )
     m = result.metrics
     labels = group_labels(result.config, result.axes, result.num_members)
     limits = [

@@ -67,6 +67,8 @@ RUN_POLICY = "policy"
 def load(path: str, member: int | None = None) -> Policy:
     """The Policy saved at `path` (by `Result.save`, or a run directory's, which keeps it in
     its `policy` folder); for a saved sweep, `member` picks one (required)."""
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"path: {path} does not exist")
     meta_path = os.path.join(path, "policy.json")
     if not os.path.exists(meta_path) and os.path.exists(
         os.path.join(path, RUN_POLICY, "policy.json")

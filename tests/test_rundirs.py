@@ -382,6 +382,17 @@ def test_load_takes_a_run_directory_and_says_when_its_run_has_not_finished(runs,
         rcpo_jax.load(str(unfinished))
     with pytest.raises(FileNotFoundError, match=r"no policy.json\)$"):  # nor a run directory
         rcpo_jax.load(str(runs / "notarun"))
+    with pytest.raises(FileNotFoundError, match=r"^path: .*nothing does not exist$"):
+        rcpo_jax.load(str(tmp_path / "nothing"))
+
+
+def test_plot_takes_a_run_directory_and_names_what_it_takes(runs, tmp_path):
+    path = rcpo_jax.plot(str(runs / "sweep"), str(tmp_path / "sweep.png"))
+    assert os.path.getsize(path) > 20_000
+    with pytest.raises(TypeError, match="result: plot takes a Result .* \\(got int\\)"):
+        rcpo_jax.plot(3, str(tmp_path / "three.png"))
+    with pytest.raises(FileNotFoundError, match="not a run directory"):
+        rcpo_jax.plot(str(runs / "notarun"), str(tmp_path / "none.png"))
 
 
 def test_bad_cli_input_gives_one_line_and_an_exit_code(runs, capsys):
