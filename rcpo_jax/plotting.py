@@ -140,8 +140,8 @@ def plot_panels(
 
 
 def plot(result: Any, path: str, *, overwrite: bool = False) -> str:
-    """Return, cost (cost limit dashed) and lambda of a train or sweep Result (or of the run
-    directory it ran in, read with `rcpo_jax.load_run`), as a PNG.
+    """Return, cost (cost limit dashed) and lambda of a train or sweep Result, as a PNG (a run
+    directory's: `plot(rcpo_jax.load_run(run_dir), path)`).
 
     `path` must not exist unless `overwrite=True`; missing parent folders are created (the
     rule of every path the library writes: `rcpo_jax.paths`).
@@ -151,14 +151,15 @@ def plot(result: Any, path: str, *, overwrite: bool = False) -> str:
 
     With several constraints, one row of panels per constraint, each with its own limit.
     """
-    if isinstance(result, (str, os.PathLike)):
-        from rcpo_jax.rundir import load_run
-
-        result = load_run(os.fspath(result))
+    if isinstance(result, (str, os.PathLike)):  # rundir imports Result: no import from here
+        raise TypeError(
+            f"result: plot takes a Result; for a run directory, "
+            f"plot(rcpo_jax.load_run({os.fspath(result)!r}), ...) (got a path)"
+        )
     if not hasattr(result, "metrics"):
         raise TypeError(
-            f"result: plot takes a Result (what train and sweep return) or a run directory's "
-            f"path (got {type(result).__name__})"
+            f"result: plot takes a Result (what train and sweep return) (got "
+            f"{type(result).__name__})"
         )
     m = result.metrics
     labels = group_labels(result.config, result.axes, result.num_members)

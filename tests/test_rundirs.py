@@ -386,13 +386,15 @@ def test_load_takes_a_run_directory_and_says_when_its_run_has_not_finished(runs,
         rcpo_jax.load(str(tmp_path / "nothing"))
 
 
-def test_plot_takes_a_run_directory_and_names_what_it_takes(runs, tmp_path):
-    path = rcpo_jax.plot(str(runs / "sweep"), str(tmp_path / "sweep.png"))
+def test_plot_names_what_it_takes_and_how_to_plot_a_run_directory(runs, tmp_path):
+    sweep = str(runs / "sweep")
+    with pytest.raises(TypeError, match=r"for a run directory, plot\(rcpo_jax.load_run\("):
+        rcpo_jax.plot(sweep, str(tmp_path / "sweep.png"))
+    path = rcpo_jax.plot(rcpo_jax.load_run(sweep), str(tmp_path / "sweep.png"))  # as it says
     assert os.path.getsize(path) > 20_000
-    with pytest.raises(TypeError, match="result: plot takes a Result .* \\(got int\\)"):
+    with pytest.raises(TypeError, match=r"result: plot takes a Result .* \(got int\)"):
         rcpo_jax.plot(3, str(tmp_path / "three.png"))
-    with pytest.raises(FileNotFoundError, match="not a run directory"):
-        rcpo_jax.plot(str(runs / "notarun"), str(tmp_path / "none.png"))
+    assert not os.path.exists(tmp_path / "three.png")
 
 
 def test_bad_cli_input_gives_one_line_and_an_exit_code(runs, capsys):
