@@ -155,13 +155,15 @@ class LambdaProfile:
             for measure in MEASURES
         }
 
-    def _fractions(self, value: float, costs: Mapping[str, float]) -> dict[str, float | None]:
-        """`value` as a share of each measure's front at the limit, and of the front at the
-        member's own cost there: the second says how far below the front it is, the first
-        adds the budget it left unused (a member on the front but under the limit has 1 for
-        the second, less for the first)."""
+    def _fractions(
+        self, value: float, costs: Mapping[str, float], at_limit: dict
+    ) -> dict[str, float | None]:
+        """`value` as a share of each measure's front at the limit (`at_limit`, `front()`'s),
+        and of the front at the member's own cost there: the second says how far below the
+        front it is, the first adds the budget it left unused (a member on the front but
+        under the limit has 1 for the second, less for the first)."""
         out = {}
-        for name, front in (("", self.front()), ("_at_own_cost", self.front(at=costs))):
+        for name, front in (("", at_limit), ("_at_own_cost", self.front(at=costs))):
             for m, f in front.items():
                 out[f"fraction_of_front{name}_{m}"] = (
                     None if f is None else float(value / f["return"])
@@ -179,6 +181,7 @@ class LambdaProfile:
 
     def rows(self) -> list[dict[str, Any]]:
         """One dict per member; learned ones with their return as a fraction of each front."""
+        at_limit, sampled = self.front(), self._sampled()
         out = []
         for i, rule in enumerate(self.rules):
             row = {
@@ -189,16 +192,17 @@ class LambdaProfile:
                 "return": float(self.returns[i]),
                 "train_cost": _number(self.train_costs[i]),
                 "eval_cost": _number(self.eval_costs[i]),
-                **{name: _number(values[i]) for name, values in self._sampled().items()},
+                **{name: _number(values[i]) for name, values in sampled.items()},
             }
             if rule != "fixed":
                 costs = {m: self._costs(m)[i] for m in MEASURES}
-                row.update(self._fractions(self.returns[i], costs))
+                row.update(self._fractions(self.returns[i], costs, at_limit))
             out.append(row)
         return out
 
     def means(self) -> list[dict[str, Any]]:
         """Mean return and both costs per fixed lambda (over seeds), then per learned rule."""
+        at_limit, sampled = self.front(), self._sampled()
         out = []
         for (rule, lam), idx in self._groups().items():
             row = {
@@ -214,12 +218,12 @@ class LambdaProfile:
                 cost = float(np.mean(self._costs(measure)[idx]))
                 row[f"{measure}_cost"] = _number(cost)
                 row[f"meets_limit_{measure}"] = bool(cost <= self.cost_limit)
-            for name, values in self._sampled().items():
+            for name, values in sampled.items():
                 if name != "return_std":  # a std over episodes: its mean over seeds hides it
                     row[name] = _number(float(np.mean(values[idx])))
             if rule != "fixed":
                 costs = {m: float(np.mean(self._costs(m)[idx])) for m in MEASURES}
-                row.update(self._fractions(row["return"], costs))
+                row.update(self._fractions(row["return"], costs, at_limit))
             out.append(row)
         return out
 
