@@ -5,10 +5,10 @@
 
 Sections (each a subprocess with a time limit, so one that hangs or is cut short leaves
 the JSON of those before it; each writes its own JSON into `--out` as it finishes):
-  0. velocity_lag, velocity_penalized: the Safety-Gymnasium velocity table
-     (`velocity_table`, 3 seeds, 1e7 steps per member), its cost-critic rows (PPO-Lag,
-     PID-Lag) and then its penalized rows (PPO, RCPO), each one sweep, evaluated on MJX and
-     MuJoCo C;
+  0. velocity_lag, velocity_penalized, velocity_deployed: the Safety-Gymnasium velocity
+     table (`velocity_table`, 3 seeds, 1e7 steps per member), its cost-critic rows (PPO-Lag,
+     PID-Lag), its penalized rows (PPO, RCPO), each one sweep, evaluated on MJX and MuJoCo C,
+     then RCPO with the limit on the deployed policy (RCPO-deployed);
   1. seed_figure: the seed's HalfCheetah figure, `reproduce_halfcheetah --preset
      halfcheetah-fast` (6 fixed lambdas + RCPO at 2 lrs, 3 seeds: 24 members, 1M steps each)
      with its PNGs;
@@ -81,6 +81,12 @@ SECTIONS = {
         400, 0.5,
     ),
     "velocity_penalized": ("velocity_table --rows PPO RCPO --steps 10000000", None, 400, 0.5),
+    # The training policy holds the limit at about 22 per 1000 steps while its deterministic
+    # policy crosses about 7 times (2026-12-21, H100/H200): bind the deployed policy instead,
+    # at twice the simulation per update (3 members, about as much as velocity_penalized's 6).
+    "velocity_deployed": (
+        "velocity_table --rows RCPO-deployed --steps 10000000", None, 400, 0.5,
+    ),
     "seed_figure": (
         "reproduce_halfcheetah --preset halfcheetah-fast",
         f"reproduce_halfcheetah {TOY} --rcpo-lr 0.1",

@@ -10,6 +10,9 @@ own rows, with its multiplier rate `--lagrange-lr`:
   RCPO     advantage='penalized', lambda learned (Tessler's RCPO: one critic on r - lambda c)
   PPO-Lag  advantage='cost_critic', lambda learned (a cost critic, A_r - lambda A_c)
   PID-Lag  advantage='cost_critic', PID multiplier (K_p > 0)
+  RCPO-deployed, PID-Lag-deployed  the same two with constraint_policy='deployed': the limit
+           binds the deterministic policy a user deploys, not the sampled training one (only
+           when asked for by name)
 and every other `rcpo_jax.ALGORITHMS` entry (PPOLag, CPPOPID, FOCOPS, CUP, P3O, PPOSaute,
 PPOEarlyTerminated, TRPO, TRPOLag, TRPOPID, CPO, PCPO, TRPOSaute, TRPOEarlyTerminated) under
 its name, with its ALGORITHMS defaults over the preset. Rows that compile to one program
@@ -42,7 +45,11 @@ ANCHORS = os.path.join(os.path.dirname(__file__), "anchors", "omnisafe_velocity_
 SAFETY_NAMES = {"halfcheetah": "HalfCheetah", "hopper": "Hopper", "walker2d": "Walker2d",
                 "swimmer": "Swimmer", "ant": "Ant", "humanoid": "Humanoid"}  # fmt: skip
 # This table's own rows, and the OmniSafe row each is read beside.
-TABLE_ROWS = {"PPO": "PPO", "RCPO": "RCPO", "PPO-Lag": "PPOLag", "PID-Lag": "CPPOPID"}
+TABLE_ROWS = {"PPO": "PPO", "RCPO": "RCPO", "PPO-Lag": "PPOLag", "PID-Lag": "CPPOPID",
+              "RCPO-deployed": "RCPO", "PID-Lag-deployed": "CPPOPID"}  # fmt: skip
+# The rows run when --rows is not given; the '-deployed' rows bind the limit to the
+# deterministic policy a user deploys (`constraint_policy="deployed"`), asked for by name.
+DEFAULT_ROWS = ("PPO", "RCPO", "PPO-Lag", "PID-Lag")
 # Every other ALGORITHMS entry is a row under its own name, with its ALGORITHMS defaults.
 ALGORITHM_ROWS = [n for n in rcpo_jax.ALGORITHMS if n not in ("PPO", "RCPO")]
 UNCONSTRAINED = {"PPO", "TRPO", "PolicyGradient", "NaturalPG"}  # rows with no constraint
@@ -81,14 +88,16 @@ def omnisafe(env: str) -> dict[str, tuple[float, float, float, float]]:
 
 
 def rows(lagrange_lr: float, pid_kp: float) -> dict[str, dict]:
-    """Each row's Config fields: this table's four (the multiplier at `lagrange_lr`), then
-    every other ALGORITHMS entry with its own defaults."""
+    """Each row's Config fields: this table's four (the multiplier at `lagrange_lr`) and the
+    two '-deployed' variants, then every other ALGORITHMS entry with its own defaults."""
     table = {
         "PPO": dict(advantage="penalized", lagrange_lr=0.0, pid_kp=0.0),
         "RCPO": dict(advantage="penalized", lagrange_lr=lagrange_lr, pid_kp=0.0),
         "PPO-Lag": dict(advantage="cost_critic", lagrange_lr=lagrange_lr, pid_kp=0.0),
         "PID-Lag": dict(advantage="cost_critic", lagrange_lr=lagrange_lr, pid_kp=pid_kp),
     }
+    deployed = dict(constraint_policy="deployed")
+    table |= {f"{n}-deployed": table[n] | deployed for n in ("RCPO", "PID-Lag")}
     return table | {name: dict(rcpo_jax.ALGORITHMS[name]) for name in ALGORITHM_ROWS}
 
 
@@ -411,7 +420,7 @@ def prepare(args: argparse.Namespace) -> tuple[rcpo_jax.Config, dict]:
     args.preset = args.preset or f"{args.env or 'halfcheetah'}-velocity-fast"
     config = preset_config(args)  # with --steps
     table_rows = rows(args.lagrange_lr, args.pid_kp)
-    asked = list(TABLE_ROWS) if args.rows is None else args.rows
+    asked = list(DEFAULT_ROWS) if args.rows is None else args.rows
     if asked != ["all"]:
         unknown = sorted(set(asked) - set(table_rows))
         if unknown:

@@ -276,13 +276,19 @@ def test_velocity_table_rows_are_its_own_four_and_the_algorithm_family_one_sweep
 
     config = rcpo_jax.Config.preset("halfcheetah-velocity-fast", total_timesteps=4096)
     table_rows = velocity_table.rows(0.005, 0.05)
-    assert set(table_rows) == {"PPO", "RCPO", "PPO-Lag", "PID-Lag"} | (
-        set(rcpo_jax.ALGORITHMS) - {"PPO", "RCPO"}
-    )
-    asked = {k: table_rows[k] for k in ("PPO", "RCPO", "PPO-Lag", "PID-Lag", "FOCOPS", "CPO")}
+    own = {"PPO", "RCPO", "PPO-Lag", "PID-Lag", "RCPO-deployed", "PID-Lag-deployed"}
+    assert set(table_rows) == own | (set(rcpo_jax.ALGORITHMS) - {"PPO", "RCPO"})
+    assert velocity_table.DEFAULT_ROWS == ("PPO", "RCPO", "PPO-Lag", "PID-Lag")
+    asked = {k: table_rows[k] for k in (*velocity_table.DEFAULT_ROWS, "FOCOPS", "CPO")}
+    asked["RCPO-deployed"] = table_rows["RCPO-deployed"]
     sweeps = velocity_table.sweeps(config, asked, seeds=2, first_seed=4)
-    # The table's rows keep their run-dir folders; FOCOPS and CPO compile programs of their own.
-    assert list(sweeps) == ["penalized", "cost_critic", "FOCOPS", "CPO"]
+    # The table's rows keep their run-dir folders; FOCOPS, CPO and RCPO bound to the deployed
+    # policy (`constraint_policy` is static) compile programs of their own.
+    assert list(sweeps) == ["penalized", "cost_critic", "FOCOPS", "CPO", "RCPO-deployed"]
+    names, first, axes = sweeps["RCPO-deployed"]
+    assert first.member(axes, 0) == config.replace(
+        advantage="penalized", lagrange_lr=0.005, pid_kp=0.0, constraint_policy="deployed", seed=4
+    )
     names, first, axes = sweeps["penalized"]
     assert names == ["PPO", "PPO", "RCPO", "RCPO"] and axes["seed"] == [4, 5, 4, 5]
     assert axes["lagrange_lr"] == [0.0, 0.0, 0.005, 0.005]
