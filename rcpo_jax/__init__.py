@@ -14,8 +14,7 @@ from rcpo_jax.plotting import plot
 from rcpo_jax.policy_io import Policy, load
 from rcpo_jax.program import make_program, make_train
 from rcpo_jax.rendering import render
-from rcpo_jax.result import Result
-from rcpo_jax.rundir import load_run
+from rcpo_jax.result import Result, load_run
 from rcpo_jax.runner import DivergenceError, RunOptions, grid, sweep, train
 
 __version__ = "0.1.0"

@@ -796,10 +796,10 @@ def _dispatch(args) -> int:
         print(jsonio.dumps({"env": policy.config.env, "member": policy.member, **stats}, indent=1))
         return 0
     if args.command == "plot":
-        from rcpo_jax.rundir import load_run
+        from rcpo_jax.result import load_run
 
         check_new_path("--out", args.out)
-        print(f"wrote {load_run(args.run_dir).plot(args.out)}")
+        print(f"wrote {load_run(args.run_dir, params=False).plot(args.out)}")
         return 0
     from rcpo_jax.rendering import check_gif_path, render
 
@@ -903,7 +903,8 @@ def _interrupted(args) -> str:
     update = found[-1]
     return (
         f"interrupted: {run_dir} keeps its checkpoint at update {update}; "
-        "the same command with --resume continues from there"
+        "the same command with --resume continues from there, and eval --run-dir "
+        f"{run_dir} evaluates its policy as it stands"
     )
 
 

@@ -49,11 +49,11 @@ def _source(thing: Any, config: Config | None) -> tuple[Config, Any, dict | None
     from rcpo_jax.result import Result
 
     if isinstance(thing, Result):
-        if not thing.params:  # rcpo_jax.load_run: the metrics of a run directory, no weights
+        if not thing.params:  # load_run(params=False), or a run with no checkpoint yet
             raise ValueError(
                 "evaluate: this Result holds a run directory's metrics and no parameters "
-                "(rcpo_jax.load_run); evaluate its saved policy: "
-                "rcpo_jax.evaluate(rcpo_jax.load(run_dir))"
+                "(rcpo_jax.load_run with params=False, or a run with no checkpoint yet); "
+                "rcpo_jax.load_run(run_dir) reads its newest checkpoint's"
             )
         if thing.is_sweep:
             labels = [member_label(thing.axes, i) for i in range(thing.num_members)]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import shutil
+import warnings
 from typing import Any
 
 import jax
@@ -64,9 +65,38 @@ def save(result: Any, path: str, *, overwrite: bool = False) -> str:
 RUN_POLICY = "policy"
 
 
+def _newest_checkpoint(path: str) -> tuple[Config, dict | None, dict[str, Any]]:
+    """(config, axes, params) of an unfinished run directory's newest checkpoint (a sweep's
+    params with their member axis, padding dropped), with a warning that says so;
+    FileNotFoundError when it has no checkpoint yet."""
+    from rcpo_jax import rundir
+    from rcpo_jax.program import params_of
+
+    config, axes, update, state = rundir.read_newest_state(path)
+    if state is None:
+        raise FileNotFoundError(
+            f"path: {path} holds no saved policy (no policy.json) and no checkpoint yet: a run "
+            "directory's policy is saved when its run ends, and a checkpoint after each chunk "
+            "(resume the run to go on)"
+        )
+    warnings.warn(
+        f"{path}: its run has not finished; this is the policy of its newest checkpoint, "
+        f"after {update} of {config.num_updates} updates (resume the run to finish it)",
+        UnfinishedRunWarning,
+        stacklevel=3,
+    )
+    return config, axes, params_of(state)
+
+
+class UnfinishedRunWarning(UserWarning):
+    """`load` read an unfinished run directory's newest checkpoint (its run has not ended)."""
+
+
 def load(path: str, member: int | None = None) -> Policy:
     """The Policy saved at `path` (by `Result.save`, or a run directory's, which keeps it in
-    its `policy` folder); for a saved sweep, `member` picks one (required)."""
+    its `policy` folder); for a saved sweep, `member` picks one (required). A run directory
+    whose run has not finished (interrupted, or still running) gives the policy of its
+    newest checkpoint, with an `UnfinishedRunWarning` saying after how many updates."""
     if not os.path.exists(path):
         raise FileNotFoundError(f"path: {path} does not exist")
     meta_path = os.path.join(path, "policy.json")
@@ -75,28 +105,26 @@ def load(path: str, member: int | None = None) -> Policy:
     ):
         return load(os.path.join(path, RUN_POLICY), member)
     if not os.path.exists(meta_path):
-        unfinished = os.path.exists(os.path.join(path, "config.json"))
-        why = (
-            "; a run directory whose run has not finished: its policy is saved when the run "
-            "ends (resume the run to finish it)"
-            if unfinished
-            else ""
-        )
-        raise FileNotFoundError(f"path: {path} holds no saved policy (no policy.json){why}")
-    with open(meta_path) as f:
-        meta = jsonio.load(f)
-    if meta.get("format") != FORMAT:
-        raise ValueError(f"path: {path} is format {meta.get('format')!r}, expected {FORMAT!r}")
-    with open(os.path.join(path, "params.msgpack"), "rb") as f:
-        state = serialization.msgpack_restore(f.read())
-    stats = state["obs_stats"]
-    params = {
-        "actor": state["actor"],
-        "critic": state["critic"],
-        "obs_stats": RunningStats(stats["count"], stats["mean"], stats["m2"]),
-    }
-    config = Config.from_dict(meta["config"])
-    axes = meta["axes"]
+        from rcpo_jax import rundir
+
+        if not os.path.exists(os.path.join(path, rundir.CONFIG_FILE)):
+            raise FileNotFoundError(f"path: {path} holds no saved policy (no policy.json)")
+        config, axes, params = _newest_checkpoint(path)
+    else:
+        with open(meta_path) as f:
+            meta = jsonio.load(f)
+        if meta.get("format") != FORMAT:
+            raise ValueError(f"path: {path} is format {meta.get('format')!r}, expected {FORMAT!r}")
+        with open(os.path.join(path, "params.msgpack"), "rb") as f:
+            state = serialization.msgpack_restore(f.read())
+        stats = state["obs_stats"]
+        params = {
+            "actor": state["actor"],
+            "critic": state["critic"],
+            "obs_stats": RunningStats(stats["count"], stats["mean"], stats["m2"]),
+        }
+        config = Config.from_dict(meta["config"])
+        axes = meta["axes"]
     if axes:
         size = len(next(iter(axes.values())))
         if member is None or not 0 <= member < size:

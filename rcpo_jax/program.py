@@ -59,6 +59,15 @@ class TrainState:
     deployed: Deployed | None = None  # None with constraint_policy='trained' (no leaves)
 
 
+def params_of(state: TrainState) -> dict[str, Any]:
+    """The parts of a TrainState a policy needs: actor, critic, observation statistics."""
+    return {
+        "actor": state.learner.actor_params,
+        "critic": state.learner.critic_params,
+        "obs_stats": state.obs_stats,
+    }
+
+
 @struct.dataclass
 class Metrics:
     """One update's metrics, each a scalar (a chunk of updates stacks them: `[updates]`).

@@ -4,21 +4,15 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from typing import Any
 
 import jax
 import numpy as np
 
+from rcpo_jax import rundir
 from rcpo_jax.config import Config
-
-
-def params_of(state: Any) -> dict[str, Any]:
-    """The parts of a TrainState a policy needs: actor, critic, observation statistics."""
-    return {
-        "actor": state.learner.actor_params,
-        "critic": state.learner.critic_params,
-        "obs_stats": state.obs_stats,
-    }
+from rcpo_jax.program import params_of
 
 
 @dataclasses.dataclass(repr=False)
@@ -27,7 +21,7 @@ class Result:
 
     `metrics[name]` is `[num_updates]` (train) or `[members, num_updates]` (sweep);
     `params` holds the actor and critic parameters and the observation statistics;
-    `state` the whole final TrainState (None for a Result read back from a run directory);
+    `state` the whole final TrainState (for `load_run`'s, its newest checkpoint's, or None);
     `run_seconds` the training time after compilation (periodic evaluations left out).
     """
 
@@ -98,3 +92,30 @@ class Result:
             evaluations=[{**e, "members": e["members"][index]} for e in self.evaluations],
             trained_updates=self.trained_updates,
         )
+
+
+def load_run(path: str, *, params: bool = True) -> Result:
+    """A Result from run directory `path`, finished or not: its config, its log's metrics
+    and, with `params` (skip it to only plot or read the metrics), the parameters and whole
+    state of its newest checkpoint, so that `evaluate`, `save` and `member` work on a run
+    that was interrupted (`result.state.update` says after how many updates; the log can
+    be up to one chunk ahead of it). A run with no checkpoint yet has `params == {}`."""
+    if not os.path.exists(os.path.join(path, rundir.CONFIG_FILE)):
+        raise FileNotFoundError(
+            f"run_dir: {path} holds no {rundir.CONFIG_FILE} (not a run directory)"
+        )
+    if params:
+        config, axes, _, state = rundir.read_newest_state(path)
+    else:
+        saved = rundir.read_saved(path)
+        config, axes, state = Config.from_dict(saved["config"]), saved["axes"], None
+    metrics = rundir.read_log(path)
+    return Result(
+        config=config,
+        metrics=metrics if axes else {k: v[0] for k, v in metrics.items()},
+        params={} if state is None else params_of(state),
+        axes=axes,
+        compile_seconds=float("nan"),
+        run_seconds=float("nan"),
+        state=state,
+    )

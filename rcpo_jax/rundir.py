@@ -34,7 +34,6 @@ import numpy as np
 from rcpo_jax import jsonio
 from rcpo_jax.config import Config
 from rcpo_jax.paths import check_new_path
-from rcpo_jax.result import Result
 
 CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.jsonl"
@@ -124,6 +123,11 @@ def read_saved(path: str) -> dict[str, Any]:
     return saved
 
 
+def checkpoint_path(path: str, update: int) -> str:
+    """The folder of run directory `path`'s checkpoint after `update` updates."""
+    return os.path.join(path, "checkpoints", f"update_{update:08d}")
+
+
 def checkpoint_updates(path: str) -> list[int]:
     """Update counts of the complete checkpoints in run directory `path`, oldest first (a
     `.tmp` one being written is not complete); read only."""
@@ -179,6 +183,44 @@ def _check(path: str, description: dict, resume: bool) -> tuple[bool, int | None
     return True, None
 
 
+def _read_checkpoint(
+    path: str, update: int, abstract_state: Any
+) -> tuple[Any, dict[str, np.ndarray]]:
+    """(state, metrics) of the checkpoint folder `path` of `update`, checked against
+    `abstract_state`'s leaves; ValueError saying what is wrong with it. Reads only."""
+    for name in ("manifest.json", "state.npz", "metrics.npz"):
+        if not os.path.exists(os.path.join(path, name)):
+            raise ValueError(f"its {name} is missing")
+    try:
+        with open(os.path.join(path, "manifest.json")) as f:
+            manifest = jsonio.load(f)
+        if not isinstance(manifest, dict):
+            raise ValueError
+    except ValueError:
+        raise ValueError("its manifest.json is not valid JSON (truncated or garbled)") from None
+    if manifest.get("format") != FORMAT or manifest.get("update") != update:
+        raise ValueError(f"manifest says {manifest.get('format')!r}, update "
+                         f"{manifest.get('update')!r}")  # fmt: skip
+    targets, treedef = jax.tree.flatten(abstract_state)
+    expected = [[list(t.shape), str(np.dtype(t.dtype))] for t in targets]
+    if manifest["leaves"] != expected:
+        raise ValueError("its arrays do not match this run's state (shapes or dtypes)")
+    arrays, metrics = {}, {}
+    for name, out in (("state.npz", arrays), ("metrics.npz", metrics)):
+        try:  # allow_pickle stays off: a garbled archive is damage, not a pickle to trust
+            with np.load(os.path.join(path, name)) as data:
+                out.update({k: data[k] for k in data.files})
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error):
+            raise ValueError(
+                f"its {name} is not a complete NumPy archive (truncated or garbled)"
+            ) from None
+    arrays = [arrays.get(f"arr_{i}") for i in range(len(targets))]
+    if any(a is None for a in arrays):
+        raise ValueError("its state.npz lacks arrays of this run's state")
+    leaves = [jax.device_put(a, t.sharding) for a, t in zip(arrays, targets, strict=True)]
+    return jax.tree.unflatten(treedef, leaves), metrics
+
+
 class RunDir:
     """Owns one run directory; see the module docstring for the layout."""
 
@@ -215,7 +257,7 @@ class RunDir:
         return checkpoint_updates(self.path)
 
     def _state_path(self, update: int) -> str:
-        return os.path.join(self.checkpoint_dir, f"update_{update:08d}")
+        return checkpoint_path(self.path, update)
 
     def save(self, update: int, state: Any, metrics: dict[str, np.ndarray]) -> None:
         """Checkpoint the whole training state and the metrics so far; keep the newest two."""
@@ -241,38 +283,7 @@ class RunDir:
             shutil.rmtree(self._state_path(old), ignore_errors=True)
 
     def _read(self, update: int, abstract_state: Any) -> tuple[Any, dict[str, np.ndarray]]:
-        path = self._state_path(update)
-        for name in ("manifest.json", "state.npz", "metrics.npz"):
-            if not os.path.exists(os.path.join(path, name)):
-                raise ValueError(f"its {name} is missing")
-        try:
-            with open(os.path.join(path, "manifest.json")) as f:
-                manifest = jsonio.load(f)
-            if not isinstance(manifest, dict):
-                raise ValueError
-        except ValueError:
-            raise ValueError("its manifest.json is not valid JSON (truncated or garbled)") from None
-        if manifest.get("format") != FORMAT or manifest.get("update") != update:
-            raise ValueError(f"manifest says {manifest.get('format')!r}, update "
-                             f"{manifest.get('update')!r}")  # fmt: skip
-        targets, treedef = jax.tree.flatten(abstract_state)
-        expected = [[list(t.shape), str(np.dtype(t.dtype))] for t in targets]
-        if manifest["leaves"] != expected:
-            raise ValueError("its arrays do not match this run's state (shapes or dtypes)")
-        arrays, metrics = {}, {}
-        for name, out in (("state.npz", arrays), ("metrics.npz", metrics)):
-            try:  # allow_pickle stays off: a garbled archive is damage, not a pickle to trust
-                with np.load(os.path.join(path, name)) as data:
-                    out.update({k: data[k] for k in data.files})
-            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error):
-                raise ValueError(
-                    f"its {name} is not a complete NumPy archive (truncated or garbled)"
-                ) from None
-        arrays = [arrays.get(f"arr_{i}") for i in range(len(targets))]
-        if any(a is None for a in arrays):
-            raise ValueError("its state.npz lacks arrays of this run's state")
-        leaves = [jax.device_put(a, t.sharding) for a, t in zip(arrays, targets, strict=True)]
-        return jax.tree.unflatten(treedef, leaves), metrics
+        return _read_checkpoint(self._state_path(update), update, abstract_state)
 
     def restore(self, abstract_state: Any) -> tuple[int, Any, dict[str, np.ndarray]] | None:
         """(update, state, metrics) of the newest readable checkpoint, or None when there is none.
@@ -379,22 +390,35 @@ def read_log(path: str) -> dict[str, np.ndarray]:
     return {k: jsonio.as_array([r[k] for r in rows]).T for k in rows[0]}
 
 
-def load_run(path: str) -> Result:
-    """A Result from a run directory's log and config (no parameters: see run_dir/policy)."""
-    config_path = os.path.join(path, CONFIG_FILE)
-    if not os.path.exists(config_path):
-        raise FileNotFoundError(f"run_dir: {path} holds no {CONFIG_FILE} (not a run directory)")
-    with open(config_path) as f:
-        saved = jsonio.load(f)
+def read_newest_state(path: str) -> tuple[Config, dict | None, int | None, Any]:
+    """(config, axes, update, TrainState) of run directory `path` and its newest readable
+    checkpoint: the state after `update` updates, as `train` (no member axis) or `sweep`
+    (the members, the run's padding dropped) would hold it; update and state None when it
+    has no checkpoint yet. Reads only: nothing is moved or written (`RunDir.restore`, for a
+    resume, may move damaged ones aside). CheckpointError when checkpoints exist and none
+    can be read."""
+    from rcpo_jax.compiling import state_shapes
+
+    saved = read_saved(path)
     config, axes = Config.from_dict(saved["config"]), saved["axes"]
-    metrics = read_log(path)
-    if not axes:
-        metrics = {k: v[0] for k, v in metrics.items()}
-    return Result(
-        config=config,
-        metrics=metrics,
-        params={},
-        axes=axes,
-        compile_seconds=float("nan"),
-        run_seconds=float("nan"),
-    )
+    members = len(next(iter(axes.values()))) if axes else 1
+    failures = []
+    for update in reversed(checkpoint_updates(path)):
+        folder = checkpoint_path(path, update)
+        try:  # the member count the run was padded to: the first leaf's leading axis
+            with open(os.path.join(folder, "manifest.json")) as f:
+                padded = jsonio.load(f)["leaves"][0][0][0]
+            abstract = state_shapes(config, padded, jax.devices()[:1])
+            state = _read_checkpoint(folder, update, abstract)[0]
+        except (OSError, ValueError, KeyError, IndexError, TypeError, EOFError,
+                zipfile.BadZipFile, zlib.error) as err:  # fmt: skip
+            reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+            failures.append(f"{folder}: {reason}")
+            continue
+        state = jax.tree.map(lambda x: x[:members] if axes else x[0], state)
+        return config, axes, update, state
+    if failures:
+        raise CheckpointError(
+            f"run_dir: no checkpoint of {path} can be read ({'; '.join(failures)})"
+        )
+    return config, axes, None, None

@@ -34,7 +34,8 @@ from rcpo_jax.config import (
     stack_hyperparams,
     static_field_names,
 )
-from rcpo_jax.result import Result, params_of
+from rcpo_jax.program import params_of
+from rcpo_jax.result import Result
 from rcpo_jax.rundir import RunDir, to_host
 
 OnChunk = Callable[[int, dict[str, np.ndarray]], None]

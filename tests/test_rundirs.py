@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import warnings
 
 import jax
 import numpy as np
@@ -16,6 +17,7 @@ from isolation import child_env
 import rcpo_jax
 from rcpo_jax import Config
 from rcpo_jax.cli import main
+from rcpo_jax.policy_io import UnfinishedRunWarning
 from rcpo_jax.rundir import CheckpointError, CheckpointWarning, ConfigMismatchError, read_log
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -247,7 +249,7 @@ def _training_started(cmd, cwd):
 
 
 @pytest.mark.timeout(400)
-def test_ctrl_c_says_in_one_line_what_the_run_directory_keeps(tmp_path):
+def test_ctrl_c_says_in_one_line_what_the_run_directory_keeps(tmp_path, capsys):
     run_dir = tmp_path / "cp"
     base = [sys.executable, "-m", "rcpo_jax", "train", "--preset", "cartpole-seed",
             "--total-timesteps", "3000000", "--chunk-updates", "2",
@@ -264,11 +266,17 @@ def test_ctrl_c_says_in_one_line_what_the_run_directory_keeps(tmp_path):
     assert "Traceback" not in err and err.strip().count("\n") == 0, err
     kept = max(int(n.split("_")[1]) for n in os.listdir(checkpoints) if not n.endswith(".tmp"))
     assert f"keeps its checkpoint at update {kept}; the same command with --resume" in err
+    # and that eval reads its policy as it stands (checked last, below)
+    assert f"eval --run-dir {run_dir} evaluates its policy as it stands" in err
     # Without a run directory it says that nothing was kept.
     proc = _training_started(base[:-2], tmp_path)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "interrupted: nothing was saved" in err, err[-3000:]
+    # Last (no child forked after jax starts here): eval reads that checkpoint, as it says.
+    capsys.readouterr()
+    assert main(["eval", "--run-dir", str(run_dir), "--episodes", "1"]) == 0
+    assert f"warning: {run_dir}: its run has not finished" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------------------
@@ -377,13 +385,53 @@ def test_load_takes_a_run_directory_and_says_when_its_run_has_not_finished(runs,
     assert member.member == 1 and member.config.seed == 1
     unfinished = tmp_path / "unfinished"
     unfinished.mkdir()
-    (unfinished / "config.json").write_text(json.dumps({"config": Config().to_dict()}))
-    with pytest.raises(FileNotFoundError, match="a run directory whose run has not finished"):
+    (unfinished / "config.json").write_text(
+        json.dumps({"config": Config().to_dict(), "axes": None})
+    )
+    with pytest.raises(FileNotFoundError, match="no policy.json. and no checkpoint yet"):
         rcpo_jax.load(str(unfinished))
     with pytest.raises(FileNotFoundError, match=r"no policy.json\)$"):  # nor a run directory
         rcpo_jax.load(str(runs / "notarun"))
     with pytest.raises(FileNotFoundError, match=r"^path: .*nothing does not exist$"):
         rcpo_jax.load(str(tmp_path / "nothing"))
+
+
+@pytest.mark.timeout(300)
+def test_an_interrupted_run_loads_and_evaluates_from_its_newest_checkpoint(tmp_path):
+    """A sweep stopped after its first chunk (Ctrl-C): load and load_run read the newest
+    checkpoint's parameters, read only, and say so; finished, they are the saved policy's."""
+    config = Config(total_timesteps=8 * 32 * 4, num_envs=8, num_steps=32)  # the fixture's
+    run = tmp_path / "run"
+
+    def stop(steps, metrics):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        rcpo_jax.sweep(config, chunk_updates=2, run_dir=str(run), on_chunk=stop, seed=[0, 1])
+    before = sorted(str(p) for p in run.rglob("*"))
+    with pytest.warns(UnfinishedRunWarning, match=r"newest checkpoint, after 2 of 4 updates"):
+        member = rcpo_jax.load(str(run), member=1)
+    loaded = rcpo_jax.load_run(str(run))
+    assert sorted(str(p) for p in run.rglob("*")) == before  # nothing moved or written
+    assert loaded.is_sweep and np.asarray(loaded.state.update).tolist() == [2, 2]
+    # The parameters are the checkpoint's arrays, as written (read back here with numpy).
+    with np.load(run / "checkpoints" / "update_00000002" / "state.npz") as data:
+        written = [data[f"arr_{i}"] for i in range(len(data.files))]
+    assert_trees_equal(jax.tree.leaves(loaded.state), written)
+    jax.tree.map(np.testing.assert_array_equal, member.params, loaded.member(1).params)
+    assert member.config == loaded.member_config(1) and member.config.seed == 1
+    a, b = (
+        rcpo_jax.evaluate(member, num_episodes=2),
+        rcpo_jax.evaluate(loaded.member(1), num_episodes=2),
+    )
+    assert (a["return_mean"], a["cost_mean"]) == (b["return_mean"], b["cost_mean"])
+    # Resumed to the end: its newest checkpoint is the final state the saved policy holds.
+    rcpo_jax.sweep(config, chunk_updates=2, run_dir=str(run), resume=True, seed=[0, 1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnfinishedRunWarning)
+        final = rcpo_jax.load(str(run), member=0)
+    again = rcpo_jax.load_run(str(run)).member(0)
+    jax.tree.map(np.testing.assert_array_equal, final.params, again.params)
 
 
 def test_plot_names_what_it_takes_and_how_to_plot_a_run_directory(runs, tmp_path):
@@ -477,7 +525,7 @@ def test_the_same_bad_inputs_raise_typed_exceptions_through_the_api(runs):
         (lambda: rcpo_jax.load(str(runs / "sweep" / "policy")), ValueError, "member:"),
         (lambda: rcpo_jax.load_run(str(runs / "nothing")), FileNotFoundError, "run_dir:"),
         (
-            lambda: rcpo_jax.evaluate(rcpo_jax.load_run(str(runs / "run"))),
+            lambda: rcpo_jax.evaluate(rcpo_jax.load_run(str(runs / "run"), params=False)),
             ValueError,
             "evaluate: this Result holds a run directory's metrics and no parameters",
         ),
