@@ -1,7 +1,6 @@
 """A sweep sharded over 4 (forced) CPU devices equals the unsharded one; uneven counts pad."""
 
 import json
-import os
 import subprocess
 import sys
 import textwrap
@@ -17,7 +16,9 @@ from isolation import child_env
 SCRIPT = textwrap.dedent(
     """
     import json, os
-    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
+    # the suite's XLA flags kept (conftest: optimisation level 1, 45 s -> 29 s here)
+    flags = os.environ.get("XLA_FLAGS", "")
+    os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count=4".strip()
     os.environ["JAX_PLATFORMS"] = "cpu"
     import jax, numpy as np, rcpo_jax
     from rcpo_jax.compiling import member_sharding
@@ -59,7 +60,7 @@ SCRIPT = textwrap.dedent(
 def test_sharded_sweep_equals_unsharded(tmp_path):
     script = tmp_path / "shard.py"
     script.write_text(SCRIPT)
-    env = child_env({k: v for k, v in os.environ.items() if k != "XLA_FLAGS"})
+    env = child_env()
     proc = subprocess.run(
         [sys.executable, str(script)], capture_output=True, text=True, timeout=540, env=env,
         cwd=tmp_path,
