@@ -25,7 +25,13 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
   6. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left);
   7. velocity_focops, velocity_cup, velocity_cpo, velocity_trpolag, velocity_pcpo,
      velocity_p3o, velocity_pposaute, velocity_cppopid: one ALGORITHMS row of the velocity
-     table each (3 seeds, 1e7 steps), one per call (`--only`).
+     table each (3 seeds, 1e7 steps), one per call (`--only`);
+  8. rates_hopper, rates_walker2d, rates_swimmer, rates_ant, rates_humanoid: each velocity
+     env's raw MJX and training rates at 1/8/32/128 members (`throughput --sections
+     env_sizes`), one env per call;
+  9. warp_halfcheetah, warp_ant, warp_humanoid: MJX's Warp implementation against its JAX
+     one (`mjx_warp`: raw stepping, parity with MuJoCo C), one env per call; warp-lang must
+     be installed first (`scripts/warp-parts.sh` says how it travels).
 A section starts only if its estimated minimum fits the budget left, and runs for at most its
 share of the budget (shares scaled up when the sections asked for with `--only` claim less
 than the whole) plus what the section before it left unused of its own; the summary says
@@ -136,6 +142,22 @@ SECTIONS = {
             f"velocity_table --rows {row} --steps 10000000", None, 300, 1.0
         )
         for row in ("FOCOPS", "CUP", "CPO", "TRPOLag", "PCPO", "P3O", "PPOSaute", "CPPOPID")
+    },
+    # Issue 28: every env's rate, raw MJX and training at 1/8/32/128 members of 256 envs,
+    # one env per call (HalfCheetah's is the throughput section's).
+    **{
+        f"rates_{env.split('_')[0]}": (
+            f"throughput --sections env_sizes --velocity-names {env}", None, 120, 1.0
+        )
+        for env in ("hopper_velocity", "walker2d_velocity", "swimmer_velocity",
+                    "ant_velocity", "humanoid_velocity")
+    },
+    # Issue 28: MJX's Warp implementation against its JAX one, raw stepping at 256 and 4096
+    # worlds and the parity of both with MuJoCo C, one env per call. Needs warp-lang on the
+    # machine (not on its image, 2026-12-21: scripts/warp-parts.sh carries it in parts).
+    **{
+        f"warp_{env.split('_')[0]}": (f"mjx_warp --envs {env}", None, 120, 1.0)
+        for env in ("halfcheetah", "ant_velocity", "humanoid_velocity")
     },
 }  # fmt: skip
 

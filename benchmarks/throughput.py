@@ -18,6 +18,9 @@
   CartPole-v1, same env count, steps, epochs, minibatches and network.
 - cartpole_extras: CartPole at equal work, the peer with each of rcpo_jax's extras switched
   on alone and all together (`peer_ppo.EXTRAS`), beside rcpo_jax (not run by default).
+- env_sizes: the halfcheetah section's sizes for each env of `--velocity-names` (raw MJX
+  and training of its `<env>-velocity-fast` preset at `--members` x `--envs-per-member`);
+  not run by default.
 - velocity: for each env of the Safety-Gymnasium velocity suite, raw MJX steps/s and
   rcpo_jax training steps/s of its `<env>-velocity-fast` preset, all at one size
   (`--velocity-envs` x `--velocity-steps`); not run by default (`--sections velocity`).
@@ -87,25 +90,26 @@ def raw_env_sps(
     }
 
 
-def halfcheetah_section(args) -> list[dict]:
-    base = rcpo_jax.Config.preset("halfcheetah-fast", num_envs=args.envs_per_member)
+def sizes_rows(env_name: str, base: rcpo_jax.Config, args) -> list[dict]:
+    """For each sweep size M of `--members`: raw MJX steps/s of `env_name` at M x envs (flat,
+    and in the sweep's [M, envs] layout), and training steps/s of an M-member sweep of `base`."""
     rows = []
     for m in args.members:
         batch = m * base.num_envs
         steps = base.num_steps * args.updates
-        raw = raw_env_sps("halfcheetah", batch, steps, args.repeats)
+        raw = raw_env_sps(env_name, batch, steps, args.repeats)
         # The same envs in the sweep's layout ([m, envs] by two vmaps, as training steps them).
-        nested = (
-            raw if m == 1 else raw_env_sps("halfcheetah", base.num_envs, steps, args.repeats, m)
-        )
+        nested = raw if m == 1 else raw_env_sps(env_name, base.num_envs, steps, args.repeats, m)
         ours = sweep_rate(base, m, args.updates, args.repeats)
         rows.append(
             {
-                "what": f"halfcheetah sweep {m} x {base.num_envs} envs",
+                "what": f"{env_name} sweep {m} x {base.num_envs} envs",
+                "env": env_name,
                 "members": m,
                 "total_envs": batch,
                 "raw_mjx_sps": raw["steps_per_s"],
                 "raw_ms_per_step": raw["ms_per_step"],
+                "raw_compile_s": raw["compile_s"],
                 "raw_mjx_sweep_shape_sps": nested["steps_per_s"],
                 "train_sps": ours["steps_per_s"],
                 "train_compile_s": ours["compile_s"],
@@ -117,6 +121,23 @@ def halfcheetah_section(args) -> list[dict]:
     one = rows[0]["train_sps"]
     for row in rows:
         row["scaling_vs_1_member"] = row["train_sps"] / one
+    return rows
+
+
+def halfcheetah_section(args) -> list[dict]:
+    base = rcpo_jax.Config.preset("halfcheetah-fast", num_envs=args.envs_per_member)
+    return sizes_rows("halfcheetah", base, args)
+
+
+def env_sizes_section(args) -> list[dict]:
+    """`sizes_rows` for each env of `--velocity-names`, training its `<env>-velocity-fast`
+    preset at `--envs-per-member` envs (issue 28: every env's rate at 1/8/32/128 members)."""
+    rows = []
+    for name in args.velocity_names:
+        preset = name.replace("_velocity", "-velocity-fast")
+        rows += sizes_rows(
+            name, rcpo_jax.Config.preset(preset, num_envs=args.envs_per_member), args
+        )
     return rows
 
 
@@ -343,6 +364,7 @@ SECTIONS = {
     "halfcheetah": halfcheetah_section,
     "brax": lambda args: brax_section(args, args.brax_envs or 8 * args.envs_per_member),
     "velocity": velocity_section,
+    "env_sizes": env_sizes_section,
     "cartpole_extras": cartpole_extras_section,
 }
 DEFAULT_SECTIONS = ["cartpole", "halfcheetah", "brax"]

@@ -381,9 +381,9 @@ def test_throughput_sections_are_named_functions():
     from benchmarks import throughput
 
     assert list(throughput.SECTIONS) == [
-        "cartpole", "halfcheetah", "brax", "velocity", "cartpole_extras"
+        "cartpole", "halfcheetah", "brax", "velocity", "env_sizes", "cartpole_extras"
     ]  # fmt: skip
-    # velocity and cartpole_extras: asked for
+    # velocity, env_sizes and cartpole_extras: asked for
     assert throughput.DEFAULT_SECTIONS == ["cartpole", "halfcheetah", "brax"]
     args = throughput.parser().parse_args(["--sections", "cartpole", "--cartpole-members", "1"])
     assert args.sections == ["cartpole"] and args.cartpole_members == [1]
@@ -457,3 +457,25 @@ def test_algorithm_throughput_rows_by_hand():
     assert [(r["algorithm"], r["steps_per_s"], r["relative_to_ppo"], r["compile_s"])
             for r in rows] == [("PPO", 1000.0, 1.0, 5.0), ("CPO", 250.0, 0.25, 7.0)]  # fmt: skip
     assert rows[1]["rounds_chunk_s"] == [4.0, 8.0]
+
+
+def test_mjx_warp_says_what_it_needs_before_any_work(monkeypatch, capsys):
+    """Without warp-lang (CI, the GPU image) it stops at once saying how to install it; its
+    starts and controls are the library's reset noise and the actuators' ranges."""
+    import rcpo_jax
+    from benchmarks import mjx_warp
+
+    monkeypatch.setattr(mjx_warp, "warp_version", lambda: None)
+    monkeypatch.setattr(sys, "argv", ["mjx_warp", "--envs", "halfcheetah"])
+    with pytest.raises(SystemExit, match=r"warp-lang is not installed: pip install"):
+        mjx_warp.main()
+    monkeypatch.setattr(sys, "argv", ["mjx_warp", "--envs", "cartpole"])
+    with pytest.raises(SystemExit, match=r"--envs: cartpole is not an MJX env"):
+        mjx_warp.main()
+    env = rcpo_jax.envs.make("halfcheetah")
+    qpos, qvel = mjx_warp._starts(env, 5, 0)
+    assert qpos.shape == (5, env.mj_model.nq) and np.abs(qpos - env.mj_model.qpos0).max() <= 0.1
+    assert qvel.shape == (5, env.mj_model.nv) and np.abs(qvel).max() <= 0.1
+    ctrls = mjx_warp._controls(env, 3, 5, 1)
+    low, high = env.mj_model.actuator_ctrlrange.T
+    assert ctrls.shape == (3, 5, env.action_size) and (ctrls >= low).all() and (ctrls <= high).all()

@@ -162,6 +162,12 @@ class Locomotion(Env):
         return self._models[1]
 
     @property
+    def mj_model(self):
+        """The MjModel (host) that `model` was put from: the MJCF with this env's solver
+        settings (MJX's Newton where the XML asks for PGS)."""
+        return self._models[0]
+
+    @property
     def dt(self) -> float:
         return float(self._models[0].opt.timestep) * self.frame_skip
 
