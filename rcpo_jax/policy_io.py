@@ -72,7 +72,13 @@ def _newest_checkpoint(path: str) -> tuple[Config, dict | None, dict[str, Any]]:
     from rcpo_jax import rundir
     from rcpo_jax.program import params_of
 
-    config, axes, update, state = rundir.read_newest_state(path)
+    try:
+        config, axes, update, state = rundir.read_newest_state(path)
+    except rundir.CheckpointError as error:  # a garbled config.json, no readable checkpoint
+        raise FileNotFoundError(
+            f"path: {path} holds no saved policy (no policy.json), and its run cannot be "
+            f"read: {error}"
+        ) from None
     if state is None:
         raise FileNotFoundError(
             f"path: {path} holds no saved policy (no policy.json) and no checkpoint yet: a run "

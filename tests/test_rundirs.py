@@ -522,6 +522,7 @@ def test_the_same_bad_inputs_raise_typed_exceptions_through_the_api(runs):
         ),
         (lambda: rcpo_jax.load(str(runs / "nothing")), FileNotFoundError, "does not exist"),
         (lambda: rcpo_jax.load(str(runs / "notarun")), FileNotFoundError, "no saved policy"),
+        (lambda: rcpo_jax.load(str(runs / "garbled")), FileNotFoundError, "run cannot be read"),
         (lambda: rcpo_jax.load(str(runs / "sweep" / "policy")), ValueError, "member:"),
         (lambda: rcpo_jax.load_run(str(runs / "nothing")), FileNotFoundError, "run_dir:"),
         (
