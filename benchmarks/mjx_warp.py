@@ -176,7 +176,10 @@ def parity(env_name: str, args, worlds: int = 8) -> list[dict]:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        description="MJX's JAX and Warp implementations side by side: raw stepping rates "
+        "and their parity with MuJoCo C (issue 28)"
+    )
     p.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS),
                    choices=rcpo_jax.envs.names(), metavar="ENV",
                    help="MJX envs of this library (%(default)s)")  # fmt: skip

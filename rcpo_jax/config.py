@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from rcpo_jax import presets, suggest
+from rcpo_jax import jsonio, presets, suggest
 from rcpo_jax.envs import env_class
 from rcpo_jax.envs import names as envs_names
 from rcpo_jax.envs.transforms import TRANSFORMS as ENV_TRANSFORMS
@@ -456,9 +456,11 @@ class Config:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
-        """Inverse of to_dict (unknown keys are an error)."""
+        """Inverse of to_dict (unknown keys are an error). Reads a run directory's or a
+        saved policy's "config" as any JSON parser gives it, too: the strings "Infinity" and
+        "-Infinity" (strict JSON's spelling of `lagrange_max`'s no cap) are floats."""
         check_field_names(data)
-        data = dict(data)
+        data = jsonio.decode(dict(data))
         if "hidden_sizes" in data:
             data["hidden_sizes"] = tuple(data["hidden_sizes"])
         for name in per_constraint_field_names():

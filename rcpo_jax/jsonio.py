@@ -47,20 +47,21 @@ def dump(obj: Any, file: Any, **kwargs: Any) -> None:
     json.dump(strict(obj), file, allow_nan=False, **kwargs)
 
 
-def _decode(obj: Any) -> Any:
+def decode(obj: Any) -> Any:
+    """`obj` (parsed JSON) with the strings "Infinity" and "-Infinity" as floats."""
     if isinstance(obj, str):
         return _FROM_TEXT.get(obj, obj)
     if isinstance(obj, dict):
-        return {k: _decode(v) for k, v in obj.items()}
+        return {k: decode(v) for k, v in obj.items()}
     if isinstance(obj, list):
-        return [_decode(v) for v in obj]
+        return [decode(v) for v in obj]
     return obj
 
 
 def loads(text: str) -> Any:
     """Parse JSON written by `dumps` (or the NaN/Infinity of older files): "Infinity" and
     "-Infinity" come back as floats; null stays None (`as_array` makes it NaN)."""
-    return _decode(json.loads(text))
+    return decode(json.loads(text))
 
 
 def load(file: Any) -> Any:

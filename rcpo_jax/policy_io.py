@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import os
 import shutil
-import warnings
 from typing import Any
 
 import jax
@@ -17,6 +16,7 @@ from rcpo_jax import acting, jsonio
 from rcpo_jax.config import Config
 from rcpo_jax.normalize import RunningStats
 from rcpo_jax.paths import prepare_new_path
+from rcpo_jax.rundir import UnfinishedRunWarning  # noqa: F401  (load's warning, re-exported)
 
 FORMAT = "rcpo_jax-policy-1"
 
@@ -85,17 +85,8 @@ def _newest_checkpoint(path: str) -> tuple[Config, dict | None, dict[str, Any]]:
             "directory's policy is saved when its run ends, and a checkpoint after each chunk "
             "(resume the run to go on)"
         )
-    warnings.warn(
-        f"{path}: its run has not finished; this is the policy of its newest checkpoint, "
-        f"after {update} of {config.num_updates} updates (resume the run to finish it)",
-        UnfinishedRunWarning,
-        stacklevel=3,
-    )
+    rundir.warn_unfinished(path, update, config.num_updates, "the policy", stacklevel=4)
     return config, axes, params_of(state)
-
-
-class UnfinishedRunWarning(UserWarning):
-    """`load` read an unfinished run directory's newest checkpoint (its run has not ended)."""
 
 
 def load(path: str, member: int | None = None) -> Policy:
@@ -117,8 +108,11 @@ def load(path: str, member: int | None = None) -> Policy:
             raise FileNotFoundError(f"path: {path} holds no saved policy (no policy.json)")
         config, axes, params = _newest_checkpoint(path)
     else:
-        with open(meta_path) as f:
-            meta = jsonio.load(f)
+        try:
+            with open(meta_path) as f:
+                meta = jsonio.load(f)
+        except ValueError as error:  # truncated or garbled
+            raise ValueError(f"path: {meta_path} is not valid JSON ({error})") from None
         if meta.get("format") != FORMAT:
             raise ValueError(f"path: {path} is format {meta.get('format')!r}, expected {FORMAT!r}")
         with open(os.path.join(path, "params.msgpack"), "rb") as f:

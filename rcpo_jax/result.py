@@ -39,10 +39,13 @@ class Result:
         kind = f"sweep of {self.num_members} members" if self.is_sweep else "single run"
         axes = f", axes={list(self.axes)}" if self.axes else ""
         updates = self.config.num_updates
+        timing = f"compile {self.compile_seconds:.1f} s, run {self.run_seconds:.1f} s"
+        if np.isnan(self.compile_seconds) and "timesteps" in self.metrics:  # load_run's
+            logged = np.shape(self.metrics["timesteps"])[-1]
+            timing = f"read from a run directory, {logged} of {updates} updates logged"
         return (
             f"Result({kind}, env={self.config.env!r}, {updates} updates x "
-            f"{self.config.batch_size} steps{axes}, metrics={sorted(self.metrics)}, "
-            f"compile {self.compile_seconds:.1f} s, run {self.run_seconds:.1f} s)"
+            f"{self.config.batch_size} steps{axes}, metrics={sorted(self.metrics)}, {timing})"
         )
 
     @property
@@ -105,7 +108,9 @@ def load_run(path: str, *, params: bool = True) -> Result:
             f"run_dir: {path} holds no {rundir.CONFIG_FILE} (not a run directory)"
         )
     if params:
-        config, axes, _, state = rundir.read_newest_state(path)
+        config, axes, update, state = rundir.read_newest_state(path)
+        if state is not None and update < config.num_updates:
+            rundir.warn_unfinished(path, update, config.num_updates, "the parameters", 3)
     else:
         saved = rundir.read_saved(path)
         config, axes, state = Config.from_dict(saved["config"]), saved["axes"], None

@@ -62,6 +62,20 @@ class CheckpointWarning(UserWarning):
     """A checkpoint could not be read; an older one was used."""
 
 
+class UnfinishedRunWarning(UserWarning):
+    """A run directory's newest checkpoint was read before its run ended (`load`, `load_run`)."""
+
+
+def warn_unfinished(path: str, update: int, total: int, what: str, stacklevel: int) -> None:
+    """The UnfinishedRunWarning of `load` ("the policy") and `load_run` ("the parameters")."""
+    warnings.warn(
+        f"{path}: its run has not finished; this is {what} of its newest checkpoint, after "
+        f"{update} of {total} updates (resume the run to finish it)",
+        UnfinishedRunWarning,
+        stacklevel=stacklevel,
+    )
+
+
 def _describe(config: Config, axes: dict | None) -> dict[str, Any]:
     return {"config": config.to_dict(), "axes": axes}
 
@@ -208,7 +222,7 @@ def _read_checkpoint(
     arrays, metrics = {}, {}
     for name, out in (("state.npz", arrays), ("metrics.npz", metrics)):
         try:  # allow_pickle stays off: a garbled archive is damage, not a pickle to trust
-            with np.load(os.path.join(path, name)) as data:
+            with open(os.path.join(path, name), "rb") as f, np.load(f) as data:
                 out.update({k: data[k] for k in data.files})
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error):
             raise ValueError(
@@ -219,6 +233,22 @@ def _read_checkpoint(
         raise ValueError("its state.npz lacks arrays of this run's state")
     leaves = [jax.device_put(a, t.sharding) for a, t in zip(arrays, targets, strict=True)]
     return jax.tree.unflatten(treedef, leaves), metrics
+
+
+def _reason(err: BaseException) -> str:
+    """The first line of an error's message (its type's name when it has none)."""
+    return str(err).splitlines()[0] if str(err) else type(err).__name__
+
+
+def _warn_fallback(failures: list[str], then: str, stacklevel: int = 4) -> None:
+    """One CheckpointWarning per unreadable newer checkpoint ("PATH: reason"), once an older
+    one has been read: said only when there is something to fall back to."""
+    for failure in failures:
+        path, _, reason = failure.partition(": ")
+        warnings.warn(
+            f"checkpoint {path} cannot be read ({reason}); {then}", CheckpointWarning,
+            stacklevel=stacklevel,
+        )  # fmt: skip
 
 
 class RunDir:
@@ -299,16 +329,9 @@ class RunDir:
             try:
                 state, metrics = self._read(update, abstract_state)
             except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-                reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-                failures.append(f"{self._state_path(update)}: {reason}")
-                older = [u for u in updates if u < update]
-                then = f"resuming from update {older[-1]}" if older else "no older checkpoint"
-                warnings.warn(
-                    f"checkpoint {self._state_path(update)} cannot be read ({reason}); {then}",
-                    CheckpointWarning,
-                    stacklevel=3,
-                )
+                failures.append(f"{self._state_path(update)}: {_reason(err)}")
                 continue
+            _warn_fallback(failures, f"resuming from update {update}")
             if failures:
                 self._discard_after(update)
             return update, state, metrics
@@ -412,9 +435,9 @@ def read_newest_state(path: str) -> tuple[Config, dict | None, int | None, Any]:
             state = _read_checkpoint(folder, update, abstract)[0]
         except (OSError, ValueError, KeyError, IndexError, TypeError, EOFError,
                 zipfile.BadZipFile, zlib.error) as err:  # fmt: skip
-            reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-            failures.append(f"{folder}: {reason}")
+            failures.append(f"{folder}: {_reason(err)}")
             continue
+        _warn_fallback(failures, f"reading update {update} instead", stacklevel=4)
         state = jax.tree.map(lambda x: x[:members] if axes else x[0], state)
         return config, axes, update, state
     if failures:

@@ -215,3 +215,16 @@ def test_configs_group_by_the_program_they_compile_to():
     assert first == configs[0] and axes == {"seed": [0, 1], "lagrange_lr": [0.0, 0.5]}
     assert cost_axes == {"seed": [0, 3]} and alone == {}
     assert [first.member(axes, j) for j in range(2)] == [configs[0], configs[2]]
+
+
+def test_from_dict_reads_a_saved_config_as_any_json_parser_gives_it():
+    """config.json is strict JSON (lagrange_max's no cap is the string "Infinity"): what
+    json.load returns rebuilds the Config as written."""
+    import json
+
+    from rcpo_jax import jsonio
+
+    config = Config(lagrange_max=float("inf"), lagrange_lr=0.02)
+    parsed = json.loads(jsonio.dumps(config.to_dict()))
+    assert parsed["lagrange_max"] == "Infinity"
+    assert Config.from_dict(parsed) == config

@@ -2,6 +2,7 @@
 
 import json
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -223,7 +224,8 @@ def test_all_checkpoints_garbled_says_what_is_wrong_and_what_to_do(tmp_path):
     checkpoints = sorted((run / "checkpoints").iterdir())
     for path in checkpoints:  # overwritten by other bytes (what once gave the pickle advice)
         (path / "state.npz").write_bytes(np.random.default_rng(0).bytes(4000))
-    with pytest.warns(CheckpointWarning), pytest.raises(CheckpointError) as err:
+    with warnings.catch_warnings(), pytest.raises(CheckpointError) as err:
+        warnings.simplefilter("error", CheckpointWarning)  # none: nothing to fall back to
         rcpo_jax.train(config, chunk_updates=1, run_dir=str(run), resume=True)
     text = str(err.value)
     assert "allow_pickle" not in text and "pickle" not in text

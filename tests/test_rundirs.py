@@ -102,6 +102,8 @@ def test_unreadable_newest_checkpoint_falls_back_to_the_older_one(tmp_path, dama
         (newest / "manifest.json").write_text("{not json")
     else:
         (newest / "state.npz").unlink()
+    with pytest.warns(CheckpointWarning, match=r"update_00000008 cannot be read .*update 4 inst"):
+        assert rcpo_jax.load_run(str(run_dir)).state.update.tolist() == [4, 4]  # reads only
     with pytest.warns(
         CheckpointWarning, match=r"update_00000008 cannot be read .*resuming from update 4"
     ):
@@ -116,8 +118,11 @@ def test_no_readable_checkpoint_is_a_checkpoint_error(tmp_path):
     rcpo_jax.train(SMALL, chunk_updates=5, run_dir=str(run_dir))
     for name in os.listdir(run_dir / "checkpoints"):
         (run_dir / "checkpoints" / name / "manifest.json").write_text("garbled")
-    with pytest.warns(CheckpointWarning), pytest.raises(CheckpointError, match="no checkpoint"):
+    # Every checkpoint named in the one error; no warning that promises a fallback first.
+    with warnings.catch_warnings(), pytest.raises(CheckpointError, match="no checkpoint") as e:
+        warnings.simplefilter("error", CheckpointWarning)
         rcpo_jax.train(SMALL, chunk_updates=5, run_dir=str(run_dir), resume=True)
+    assert str(e.value).count("manifest.json is not valid JSON") == 2
 
 
 def test_another_versions_checkpoint_is_named_and_kept(tmp_path):
@@ -295,6 +300,8 @@ def runs(tmp_path_factory):
     (root / "afile").write_text("x")
     (root / "garbled").mkdir()
     (root / "garbled" / "config.json").write_text("{oops")
+    (root / "garbled_policy").mkdir()
+    (root / "garbled_policy" / "policy.json").write_text('{"format": ')
     return root
 
 
@@ -411,7 +418,9 @@ def test_an_interrupted_run_loads_and_evaluates_from_its_newest_checkpoint(tmp_p
     before = sorted(str(p) for p in run.rglob("*"))
     with pytest.warns(UnfinishedRunWarning, match=r"newest checkpoint, after 2 of 4 updates"):
         member = rcpo_jax.load(str(run), member=1)
-    loaded = rcpo_jax.load_run(str(run))
+    with pytest.warns(UnfinishedRunWarning, match=r"the parameters of its newest checkpoint"):
+        loaded = rcpo_jax.load_run(str(run))
+    assert "read from a run directory, 2 of 4 updates logged" in repr(loaded)
     assert sorted(str(p) for p in run.rglob("*")) == before  # nothing moved or written
     assert loaded.is_sweep and np.asarray(loaded.state.update).tolist() == [2, 2]
     # The parameters are the checkpoint's arrays, as written (read back here with numpy).
@@ -523,6 +532,7 @@ def test_the_same_bad_inputs_raise_typed_exceptions_through_the_api(runs):
         (lambda: rcpo_jax.load(str(runs / "nothing")), FileNotFoundError, "does not exist"),
         (lambda: rcpo_jax.load(str(runs / "notarun")), FileNotFoundError, "no saved policy"),
         (lambda: rcpo_jax.load(str(runs / "garbled")), FileNotFoundError, "run cannot be read"),
+        (lambda: rcpo_jax.load(str(runs / "garbled_policy")), ValueError, "is not valid JSON"),
         (lambda: rcpo_jax.load(str(runs / "sweep" / "policy")), ValueError, "member:"),
         (lambda: rcpo_jax.load_run(str(runs / "nothing")), FileNotFoundError, "run_dir:"),
         (
