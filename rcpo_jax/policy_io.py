@@ -66,9 +66,9 @@ RUN_POLICY = "policy"
 
 
 def _newest_checkpoint(path: str) -> tuple[Config, dict | None, dict[str, Any]]:
-    """(config, axes, params) of an unfinished run directory's newest checkpoint (a sweep's
-    params with their member axis, padding dropped), with a warning that says so;
-    FileNotFoundError when it has no checkpoint yet."""
+    """(config, axes, params) of the newest checkpoint of a run directory without a saved
+    policy (a sweep's params with their member axis, padding dropped), with a warning when
+    its run has not finished; FileNotFoundError when it has no checkpoint yet."""
     from rcpo_jax import rundir
     from rcpo_jax.program import params_of
 
@@ -85,7 +85,8 @@ def _newest_checkpoint(path: str) -> tuple[Config, dict | None, dict[str, Any]]:
             "directory's policy is saved when its run ends, and a checkpoint after each chunk "
             "(resume the run to go on)"
         )
-    rundir.warn_unfinished(path, update, config.num_updates, "the policy", stacklevel=4)
+    if update < config.num_updates:  # a finished run whose policy folder went missing: not
+        rundir.warn_unfinished(path, update, config.num_updates, "the policy", stacklevel=4)
     return config, axes, params_of(state)
 
 

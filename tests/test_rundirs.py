@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -441,6 +442,12 @@ def test_an_interrupted_run_loads_and_evaluates_from_its_newest_checkpoint(tmp_p
         final = rcpo_jax.load(str(run), member=0)
     again = rcpo_jax.load_run(str(run)).member(0)
     jax.tree.map(np.testing.assert_array_equal, final.params, again.params)
+    # A finished run whose policy folder went missing: its last checkpoint, no warning.
+    shutil.rmtree(run / "policy")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnfinishedRunWarning)
+        kept = rcpo_jax.load(str(run), member=0)
+    jax.tree.map(np.testing.assert_array_equal, final.params, kept.params)
 
 
 def test_plot_names_what_it_takes_and_how_to_plot_a_run_directory(runs, tmp_path):
