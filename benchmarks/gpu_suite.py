@@ -21,7 +21,9 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
      `lambda_profile --preset halfcheetah-fast`, fixed lambdas 0.1 to 0.3 in steps of 0.02,
      RCPO at lr 0.02 and 0.1 and PID (K_i 0.02, K_p 0.2) in the same program, PPO-Lag at lr
      0.02 as a second one; 3 seeds, 1M steps each: 42 + 3 members, both cost measures);
-  5. profile: the coarse profile (lambdas 0 to 10, RCPO at lr 0.02, 3 seeds, 1M steps);
+  5. profile_pid: the fine profile's lambdas with the PID gains that ended nearest the
+     limit on the CPU (K_p 1, K_p 3, K_p 0.2 with K_d 1), 3 seeds; profile: the coarse
+     profile (lambdas 0 to 10, RCPO at lr 0.02, 3 seeds, 1M steps);
   6. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left);
   7. velocity_focops, velocity_cup, velocity_cpo, velocity_trpolag, velocity_pcpo,
      velocity_p3o, velocity_pposaute, velocity_cppopid: one ALGORITHMS row of the velocity
@@ -117,6 +119,13 @@ SECTIONS = {
         f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS} {FINE_RULES}",
         f"lambda_profile {TOY} --lambdas 0.1 0.3 {FINE_RULES}",
         240, 0.6,
+    ),
+    # Issue 26's next measurement: the PID gains that ended nearest the limit on the CPU
+    # (1 seed, NOTES 59: K_p 1, K_p 3, K_p 0.2 with K_d 1) on the fine grid, 3 seeds, 1M steps.
+    "profile_pid": (
+        f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS}"
+        " --pid 0.02 1 0 --pid 0.02 3 0 --pid 0.02 0.2 1",
+        None, 240, 0.6,
     ),
     "profile": (
         "lambda_profile --preset halfcheetah-fast --lambdas 0 0.1 0.3 1 3 10 --rcpo-lr 0.02",
