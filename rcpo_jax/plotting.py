@@ -151,7 +151,7 @@ def plot(result: Any, path: str, *, overwrite: bool = False) -> str:
 
     With several constraints, one row of panels per constraint, each with its own limit.
     """
-    if isinstance(result, (str, os.PathLike)):  # rundir imports Result: no import from here
+    if isinstance(result, (str, os.PathLike)):  # load_run from here: a cycle (Result.plot)
         raise TypeError(
             f"result: plot takes a Result; for a run directory, "
             f"plot(rcpo_jax.load_run({os.fspath(result)!r}), ...) (got a path)"

@@ -12,10 +12,11 @@ import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
-from rcpo_jax import acting, jsonio
+from rcpo_jax import acting, jsonio, rundir
 from rcpo_jax.config import Config
 from rcpo_jax.normalize import RunningStats
 from rcpo_jax.paths import prepare_new_path
+from rcpo_jax.program import params_of
 from rcpo_jax.rundir import UnfinishedRunWarning  # noqa: F401  (load's warning, re-exported)
 
 FORMAT = "rcpo_jax-policy-1"
@@ -69,9 +70,6 @@ def _newest_checkpoint(path: str) -> tuple[Config, dict | None, dict[str, Any]]:
     """(config, axes, params) of the newest checkpoint of a run directory without a saved
     policy (a sweep's params with their member axis, padding dropped), with a warning when
     its run has not finished; FileNotFoundError when it has no checkpoint yet."""
-    from rcpo_jax import rundir
-    from rcpo_jax.program import params_of
-
     try:
         config, axes, update, state = rundir.read_newest_state(path)
     except rundir.CheckpointError as error:  # a garbled config.json, no readable checkpoint
@@ -103,8 +101,6 @@ def load(path: str, member: int | None = None) -> Policy:
     ):
         return load(os.path.join(path, RUN_POLICY), member)
     if not os.path.exists(meta_path):
-        from rcpo_jax import rundir
-
         if not os.path.exists(os.path.join(path, rundir.CONFIG_FILE)):
             raise FileNotFoundError(f"path: {path} holds no saved policy (no policy.json)")
         config, axes, params = _newest_checkpoint(path)

@@ -240,15 +240,36 @@ def _reason(err: BaseException) -> str:
     return str(err).splitlines()[0] if str(err) else type(err).__name__
 
 
-def _warn_fallback(failures: list[str], then: str, stacklevel: int = 4) -> None:
-    """One CheckpointWarning per unreadable newer checkpoint ("PATH: reason"), once an older
-    one has been read: said only when there is something to fall back to."""
-    for failure in failures:
-        path, _, reason = failure.partition(": ")
+def _newest_readable(
+    path: str, abstract_of: Any
+) -> tuple[tuple[int, Any, dict[str, np.ndarray]] | None, list[tuple[str, str]]]:
+    """Newest first, the first checkpoint of run directory `path` that reads against
+    `abstract_of(folder)`: ((update, state, metrics), or None when none does, and the
+    (folder, reason) of each newer one that did not). Reads only."""
+    failures = []
+    for update in reversed(checkpoint_updates(path)):
+        folder = checkpoint_path(path, update)
+        try:
+            state, metrics = _read_checkpoint(folder, update, abstract_of(folder))
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+            failures.append((folder, _reason(err)))
+            continue
+        return (update, state, metrics), failures
+    return None, failures
+
+
+def _warn_fallback(failures: list[tuple[str, str]], then: str, stacklevel: int = 4) -> None:
+    """One CheckpointWarning per unreadable newer checkpoint, once an older one has been
+    read: said only when there is something to fall back to."""
+    for folder, reason in failures:
         warnings.warn(
-            f"checkpoint {path} cannot be read ({reason}); {then}", CheckpointWarning,
+            f"checkpoint {folder} cannot be read ({reason}); {then}", CheckpointWarning,
             stacklevel=stacklevel,
         )  # fmt: skip
+
+
+def _listed(failures: list[tuple[str, str]]) -> str:
+    return "; ".join(f"{folder}: {reason}" for folder, reason in failures)
 
 
 class RunDir:
@@ -312,9 +333,6 @@ class RunDir:
         for old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
             shutil.rmtree(self._state_path(old), ignore_errors=True)
 
-    def _read(self, update: int, abstract_state: Any) -> tuple[Any, dict[str, np.ndarray]]:
-        return _read_checkpoint(self._state_path(update), update, abstract_state)
-
     def restore(self, abstract_state: Any) -> tuple[int, Any, dict[str, np.ndarray]] | None:
         """(update, state, metrics) of the newest readable checkpoint, or None when there is none.
 
@@ -324,20 +342,15 @@ class RunDir:
         updates = self.checkpoints()
         if updates:
             self._check_format(updates[-1])
-        failures = []
-        for update in reversed(updates):
-            try:
-                state, metrics = self._read(update, abstract_state)
-            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-                failures.append(f"{self._state_path(update)}: {_reason(err)}")
-                continue
-            _warn_fallback(failures, f"resuming from update {update}")
+        found, failures = _newest_readable(self.path, lambda folder: abstract_state)
+        if found:
+            _warn_fallback(failures, f"resuming from update {found[0]}")
             if failures:
-                self._discard_after(update)
-            return update, state, metrics
+                self._discard_after(found[0])
+            return found
         if failures:
             raise CheckpointError(
-                f"run_dir: no checkpoint of {self.path} can be read ({'; '.join(failures)}); "
+                f"run_dir: no checkpoint of {self.path} can be read ({_listed(failures)}); "
                 "the files were damaged after they were written (a full disk, an interrupted "
                 "copy). The config and log are intact: restore the checkpoints folder from a "
                 f"backup, or move {self.checkpoint_dir} aside and resume to train again from "
@@ -425,23 +438,21 @@ def read_newest_state(path: str) -> tuple[Config, dict | None, int | None, Any]:
     saved = read_saved(path)
     config, axes = Config.from_dict(saved["config"]), saved["axes"]
     members = len(next(iter(axes.values()))) if axes else 1
-    failures = []
-    for update in reversed(checkpoint_updates(path)):
-        folder = checkpoint_path(path, update)
-        try:  # the member count the run was padded to: the first leaf's leading axis
-            with open(os.path.join(folder, "manifest.json")) as f:
-                padded = jsonio.load(f)["leaves"][0][0][0]
-            abstract = state_shapes(config, padded, jax.devices()[:1])
-            state = _read_checkpoint(folder, update, abstract)[0]
-        except (OSError, ValueError, KeyError, IndexError, TypeError, EOFError,
-                zipfile.BadZipFile, zlib.error) as err:  # fmt: skip
-            failures.append(f"{folder}: {_reason(err)}")
-            continue
-        _warn_fallback(failures, f"reading update {update} instead", stacklevel=4)
-        state = jax.tree.map(lambda x: x[:members] if axes else x[0], state)
-        return config, axes, update, state
+
+    def abstract_of(folder: str) -> Any:  # padded to: the first leaf's leading axis
+        with open(os.path.join(folder, "manifest.json")) as f:
+            manifest = jsonio.load(f)
+        try:
+            padded = manifest["leaves"][0][0][0]
+        except (IndexError, TypeError, KeyError):
+            raise ValueError("its manifest.json lists no state arrays") from None
+        return state_shapes(config, padded, jax.devices()[:1])
+
+    found, failures = _newest_readable(path, abstract_of)
+    if found:
+        _warn_fallback(failures, f"reading update {found[0]} instead")
+        state = jax.tree.map(lambda x: x[:members] if axes else x[0], found[1])
+        return config, axes, found[0], state
     if failures:
-        raise CheckpointError(
-            f"run_dir: no checkpoint of {path} can be read ({'; '.join(failures)})"
-        )
+        raise CheckpointError(f"run_dir: no checkpoint of {path} can be read ({_listed(failures)})")
     return config, axes, None, None
