@@ -21,8 +21,9 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
      `lambda_profile --preset halfcheetah-fast`, fixed lambdas 0.1 to 0.3 in steps of 0.02,
      RCPO at lr 0.02 and 0.1 and PID (K_i 0.02, K_p 0.2) in the same program, PPO-Lag at lr
      0.02 as a second one; 3 seeds, 1M steps each: 42 + 3 members, both cost measures);
-  5. profile_pid: the fine profile's lambdas with the PID gains that ended nearest the
-     limit on the CPU (K_p 1, K_p 3, K_p 0.2 with K_d 1), 3 seeds; profile: the coarse
+  5. profile_pid: the fine profile's lambdas with PID gains of a larger integral term
+     (K_i 0.05 and 0.1 at K_p 3, K_i 0.05 at K_p 1: on the CPU K_i 0.05 K_p 3 ended nearest
+     the front), 3 seeds; profile: the coarse
      profile (lambdas 0 to 10, RCPO at lr 0.02, 3 seeds, 1M steps);
   6. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left);
   7. velocity_focops, velocity_cup, velocity_cpo, velocity_trpolag, velocity_pcpo,
@@ -32,8 +33,9 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
      env's raw MJX and training rates at 1/8/32/128 members (`throughput --sections
      env_sizes`), one env per call;
   9. warp_halfcheetah, warp_ant, warp_humanoid: MJX's Warp implementation against its JAX
-     one (`mjx_warp`: raw stepping, parity with MuJoCo C), one env per call; warp-lang must
-     be installed first (`scripts/warp-parts.sh` says how it travels).
+     one (`mjx_warp`: raw stepping, parity with MuJoCo C, training with mjx_impl "jax" and
+     "warp"), one env per call; warp-lang must be installed first
+     (`scripts/warp-parts.sh` says how it travels).
 A section starts only if its estimated minimum fits the budget left, and runs for at most its
 share of the budget (shares scaled up when the sections asked for with `--only` claim less
 than the whole) plus what the section before it left unused of its own; the summary says
@@ -124,7 +126,7 @@ SECTIONS = {
     # (1 seed, NOTES 59: K_p 1, K_p 3, K_p 0.2 with K_d 1) on the fine grid, 3 seeds, 1M steps.
     "profile_pid": (
         f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS}"
-        " --pid 0.02 1 0 --pid 0.02 3 0 --pid 0.02 0.2 1",
+        " --pid 0.05 3 0 --pid 0.1 3 0 --pid 0.05 1 0",
         None, 240, 0.6,
     ),
     "profile": (
@@ -162,12 +164,14 @@ SECTIONS = {
                     "ant_velocity", "humanoid_velocity")
     },
     # Issue 28: MJX's Warp implementation against its JAX one, raw stepping at 256 and 4096
-    # worlds and the parity of both with MuJoCo C, one env per call. Needs warp-lang on the
-    # machine (not on its image, 2026-12-21: scripts/warp-parts.sh carries it in parts).
-    **{
-        f"warp_{env.split('_')[0]}": (f"mjx_warp --envs {env}", None, 120, 1.0)
-        for env in ("halfcheetah", "ant_velocity", "humanoid_velocity")
-    },
+    # worlds, the parity of both with MuJoCo C, and training (mjx_impl "jax" and "warp") at
+    # 1 and 8 members, one env per call. Humanoid: raw stepping at 256 worlds and training at
+    # 1 and 8 members (its raw part alone at 4096 ran past 240 s on an H200, 2026-12-22).
+    # Needs warp-lang on the machine (not on its image, 2026-12-21: scripts/warp-parts.sh
+    # carries it in parts).
+    "warp_halfcheetah": ("mjx_warp --envs halfcheetah", None, 240, 1.0),
+    "warp_ant": ("mjx_warp --envs ant_velocity", None, 300, 1.0),
+    "warp_humanoid": ("mjx_warp --envs humanoid_velocity --batch 256", None, 300, 1.0),
 }  # fmt: skip
 
 

@@ -4,17 +4,25 @@ their one-step parity against each other and against MuJoCo C (issue 28).
 
     python -m benchmarks.mjx_warp [--envs halfcheetah ant_velocity humanoid_velocity]
         [--batch 256 4096] [--steps 100] [--repeats 3] [--parity-steps 10]
+        [--train-members 1 8] [--train-updates 20]
 
 Per env and batch size B: the env's MjModel (its Gymnasium MJCF with the library's solver
 settings, `env.mj_model`) put on the device with each implementation, B worlds reset with
 the library's noise (uniform +-0.1 on qpos and qvel), then `--steps` env steps of
 `frame_skip` physics steps each with uniform random controls in one jitted `lax.scan` over
 a vmap over worlds; compile timed apart, one warm-up call, the median of `--repeats` timed
-calls (each blocked until ready). Warp's contact and constraint buffers are shared by all
-worlds of a batch: `naconmax` = B x `--contacts-per-world` and `njmax` per world, as MJX's
-own tests size them. Parity: 8 worlds from the same starts under the same controls, the
-largest |qpos| and |qvel| difference after 1 and after `--parity-steps` env steps, JAX
-against Warp and each against MuJoCo C's `mj_step` (float64) from the same state.
+calls (each blocked until ready). Both implementations step the library's own models
+(`rcpo_jax.envs.make(name, impl=...)`); on Warp with the contact buffer, shared by all
+worlds of a call, sized for the env's default `warp_max_worlds` (32,768 worlds, what
+`envs.make(name, impl="warp")` gives a user who steps the env directly;
+`locomotion.warp_data`) and sized for the B worlds alone (what the library's training and
+evaluation do: `acting.make_env(..., worlds=...)`). Training: the env's preset
+(`halfcheetah-fast`, `NAME-velocity-fast`) trained by `rcpo_jax.sweep` with
+`mjx_impl="jax"` and `"warp"`, `--train-members` seeds for `--train-updates` updates,
+compile time apart (Result.compile_seconds). Parity: 8 worlds from the same starts under
+the same controls, the largest |qpos| and |qvel| difference after 1 and after
+`--parity-steps` env steps, JAX against Warp and each against MuJoCo C's `mj_step`
+(float64) from the same state.
 
 `warp-lang` (mujoco-mjx's `warp` extra, 1.18.0 for mujoco-mjx 3.17) must be importable;
 Warp runs on a CUDA GPU or, slowly, on the CPU. Without it the script stops before any
@@ -48,19 +56,23 @@ def warp_version() -> str | None:
     return warp.__version__
 
 
-def _put(env, impl: str, batch: int, contacts_per_world: int, njmax: int):
-    """(mjx.Model, a Data template) of `env`'s MjModel on `impl`."""
+def _put(env_name: str, impl: str, max_worlds: int | None = None):
+    """(env, mjx.Model, a fresh Data) as the library steps `env_name` on `impl`: the env's
+    own model (its solver settings; on Warp its options, `locomotion.load_model`) and on Warp
+    the library's buffers, sized for `max_worlds` worlds (the env's `warp_max_worlds`
+    default when None)."""
     from mujoco import mjx
 
-    mj_model = env.mj_model
-    model = mjx.put_model(mj_model, impl=impl)
-    if impl == "warp":
-        template = mjx.make_data(
-            mj_model, impl="warp", naconmax=batch * contacts_per_world, njmax=njmax
-        )
-    else:
-        template = mjx.make_data(mj_model, impl="jax")
-    return model, template
+    from rcpo_jax.envs import locomotion
+
+    env = rcpo_jax.envs.make(env_name, impl=impl)
+    if impl == "jax":
+        return env, env.model, mjx.make_data(env.model)
+    worlds = env.warp_max_worlds if max_worlds is None else max_worlds
+    fresh = locomotion.warp_data(
+        env.xml_file, env.solver_iterations, env.solver_ls_iterations, worlds
+    )
+    return env, env.model, fresh
 
 
 def _starts(env, batch: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -102,10 +114,9 @@ def _roll_fn(env, model, template, trace: bool = False):
     return roll
 
 
-def rate(env_name: str, impl: str, batch: int, args) -> dict:
+def rate(env_name: str, impl: str, batch: int, args, max_worlds: int | None = None) -> dict:
     """Raw env steps/s of `batch` worlds on `impl` (see the module docstring)."""
-    env = rcpo_jax.envs.make(env_name)
-    model, template = _put(env, impl, batch, args.contacts_per_world, args.njmax)
+    env, model, template = _put(env_name, impl, max_worlds)
     roll = _roll_fn(env, model, template)
     qpos, qvel = (jnp.asarray(x) for x in _starts(env, batch, 0))
     ctrls = jnp.asarray(_controls(env, args.steps, batch, 1))
@@ -115,14 +126,37 @@ def rate(env_name: str, impl: str, batch: int, args) -> dict:
     _, warmup_s = timed(lambda: compiled(qpos, qvel, ctrls))
     times = [timed(lambda: compiled(qpos, qvel, ctrls))[1] for _ in range(args.repeats)]
     seconds = sorted(times)[len(times) // 2]
+    label = impl if max_worlds is None or impl == "jax" else f"{impl}, buffers for {batch}"
     return {
         "env": env_name,
-        "impl": impl,
+        "impl": label,
         "batch": batch,
+        "warp_max_worlds": None if impl == "jax" else (max_worlds or env.warp_max_worlds),
         "compile_s": compile_s,
         "warmup_s": warmup_s,
         "steps_per_s": batch * args.steps / seconds,
         "ms_per_env_step": 1e3 * seconds / args.steps,
+    }
+
+
+def training_rate(env_name: str, impl: str, members: int, args) -> dict:
+    """Training env steps/s (all members together) of the env's preset on `impl`: one
+    `rcpo_jax.sweep` of `members` seeds for `--train-updates` updates, compile apart."""
+    from rcpo_jax.presets import ENV_DEFAULTS
+
+    config = rcpo_jax.Config.preset(ENV_DEFAULTS[env_name], mjx_impl=impl)
+    config = config.replace(total_timesteps=args.train_updates * config.batch_size)
+    result = rcpo_jax.sweep(config, seed=list(range(members)))
+    steps = members * config.num_updates * config.batch_size
+    return {
+        "env": env_name,
+        "impl": impl,
+        "members": members,
+        "envs_per_member": config.num_envs,
+        "updates": config.num_updates,
+        "compile_s": result.compile_seconds,
+        "run_s": result.run_seconds,
+        "steps_per_s": steps / result.run_seconds,
     }
 
 
@@ -154,7 +188,7 @@ def parity(env_name: str, args, worlds: int = 8) -> list[dict]:
     ctrls = _controls(env, args.parity_steps, worlds, 11)
     states = {}
     for impl in IMPLS:
-        model, template = _put(env, impl, worlds, args.contacts_per_world, args.njmax)
+        _, model, template = _put(env_name, impl)
         out = _roll_fn(env, model, template, trace=True)(qpos, qvel, ctrls)
         states[impl] = tuple(np.asarray(x, np.float64) for x in out)
     states["mujoco_c"] = _mujoco_c(env, qpos, qvel, ctrls)
@@ -189,10 +223,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=int, default=3, help="timed calls, median kept (%(default)s)")
     p.add_argument("--parity-steps", type=int, default=10,
                    help="env steps of the longer parity check (%(default)s)")  # fmt: skip
-    p.add_argument("--contacts-per-world", type=int, default=32,
-                   help="Warp's contact buffer per world (naconmax / B) (%(default)s)")  # fmt: skip
-    p.add_argument("--njmax", type=int, default=256,
-                   help="Warp's constraint rows per world (%(default)s)")  # fmt: skip
+    p.add_argument("--train-members", nargs="*", type=int, default=[1, 8],
+                   help="sweep sizes whose training rate is measured on each impl "
+                        "(%(default)s; none: raw stepping only)")  # fmt: skip
+    p.add_argument("--train-updates", type=int, default=20,
+                   help="updates per training measurement (%(default)s)")  # fmt: skip
     p.add_argument("--out", default=None, help="folder for the JSON (benchmarks/results/)")
     return p
 
@@ -202,28 +237,52 @@ def main() -> None:
     for name in args.envs:
         if getattr(rcpo_jax.envs.make(name), "simulator", None) != "mjx":
             raise SystemExit(f"--envs: {name} is not an MJX env")
-    if min(args.batch) < 1 or args.steps < 1 or args.repeats < 1 or args.parity_steps < 1:
-        raise SystemExit("--batch, --steps, --repeats, --parity-steps: must be positive")
+    numbers = [*args.batch, *args.train_members, args.steps, args.repeats, args.parity_steps]
+    if min(numbers) < 1 or args.train_updates < 1:
+        raise SystemExit(
+            "--batch, --steps, --repeats, --parity-steps, --train-members, --train-updates: "
+            "must be positive"
+        )
     version = warp_version()
     if version is None:
         raise SystemExit(
             "warp-lang is not installed: pip install 'mujoco-mjx[warp]' (warp-lang 1.18.0)"
         )
-    rates, checks, path = [], [], None
+    rates, checks, training, path = [], [], [], None
+
+    def save() -> str:
+        # After every measurement, so that a run cut short keeps what it finished; each
+        # write replaces this run's previous one (whose results are a subset of the new one).
+        if path:
+            os.remove(path)
+        payload = {
+            "args": vars(args),
+            "warp_lang": version,
+            "rates": rates,
+            "parity": checks,
+            "training": training,
+        }
+        return write("mjx_warp", payload, args.out)
+
     for name in args.envs:
         checks.extend(parity(name, args))
         print(table(checks[-6:], list(checks[-1])), flush=True)
         for batch in args.batch:
-            pair = [rate(name, impl, batch, args) for impl in IMPLS]
+            # The library's Warp buffers (sized for warp_max_worlds) and buffers sized for
+            # the batch alone: what the library's default costs against the least it could.
+            runs = [rate(name, "jax", batch, args), rate(name, "warp", batch, args)]
+            runs.append(rate(name, "warp", batch, args, max_worlds=batch))
+            for run in runs[1:]:
+                run["warp_over_jax"] = run["steps_per_s"] / runs[0]["steps_per_s"]
+            rates.extend(runs)
+            print(table(runs, list(runs[1])), flush=True)
+            path = save()
+        for members in args.train_members:
+            pair = [training_rate(name, impl, members, args) for impl in IMPLS]
             pair[1]["warp_over_jax"] = pair[1]["steps_per_s"] / pair[0]["steps_per_s"]
-            rates.extend(pair)
+            training.extend(pair)
             print(table(pair, list(pair[1])), flush=True)
-        # After every env, so that a run cut short keeps what it finished; each write
-        # replaces this run's previous one (whose results are a subset of the new one's).
-        if path:
-            os.remove(path)
-        payload = {"args": vars(args), "warp_lang": version, "rates": rates, "parity": checks}
-        path = write("mjx_warp", payload, args.out)
+            path = save()
     print(f"wrote {path}")
 
 

@@ -7,6 +7,7 @@ normalisation happens in `observe`, the policy's first step, and nowhere else.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -24,13 +25,21 @@ from rcpo_jax.envs.base import Env, EpisodeStats, Timestep
 PolicyFn = Callable[[jax.Array, jax.Array], tuple[jax.Array, dict[str, jax.Array]]]
 
 
-def make_env(config: Config, hp: Any = None) -> Env:
-    """The env a config trains on, under its `env_transform`.
+def make_env(config: Config, hp: Any = None, worlds: int | None = None) -> Env:
+    """The env a config trains on, on its `mjx_impl`, under its `env_transform`.
 
     A transform's numbers (`cost_limit`, `saute_gamma`, `saute_unsafe_reward`) come from
     `hp` (HyperParams, traced) inside the training program, else from the config itself.
+    `worlds`: on MuJoCo Warp, the most envs one call will step (members x envs), which its
+    shared contact buffer is sized for (the env's `warp_max_worlds` where not given: a
+    buffer larger than the call needs costs time, on a CPU most).
     """
     env = envs_lib.make(config.env)
+    if config.mjx_impl != "jax":
+        sizes = {} if worlds is None else {"warp_max_worlds": int(worlds)}
+        env = dataclasses.replace(env, impl=config.mjx_impl, **sizes)
+    elif getattr(env, "impl", "jax") != "jax":  # a registered env of Warp: the config rules
+        env = dataclasses.replace(env, impl="jax")
     if config.env_transform == "none":
         return env
     numbers = config.hyperparams() if hp is None else hp

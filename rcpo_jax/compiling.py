@@ -58,7 +58,7 @@ _COMPILED: dict[tuple, tuple[Any, Any, float]] = {}
 def state_shapes(config: Config, num_members: int, devices: Sequence[jax.Device]) -> Any:
     """Shapes, dtypes and shardings of an M-member TrainState, without compiling anything."""
     static = config.static_only()
-    program = make_program(static)
+    program = make_program(static, members=num_members)
     shapes = jax.eval_shape(jax.vmap(program.init), stack_hyperparams([static] * num_members))
     sharding = member_sharding(devices)  # None: the default device
     return jax.tree.map(lambda s: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=sharding), shapes)
@@ -83,7 +83,7 @@ def compiled(
     static = config.static_only()
     key = (static.static_key(), chunk_updates, num_members, freeze_diverged, devices)
     if key not in _COMPILED:
-        program = make_program(static, chunk_updates, freeze_diverged)
+        program = make_program(static, chunk_updates, freeze_diverged, num_members)
         hp = stack_hyperparams([static] * num_members)
         sharding = member_sharding(devices)
         vmapped_init = jax.vmap(program.init)

@@ -22,6 +22,8 @@ from rcpo_jax.lagrange import OPTIMIZERS as LAGRANGE_OPTIMIZERS
 from rcpo_jax.lagrange import POLICIES as CONSTRAINT_POLICIES
 
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
+# MJX's implementations of the MuJoCo envs (rcpo_jax.envs.locomotion.IMPLS).
+MJX_IMPLS = ("jax", "warp")
 ADVANTAGES = ("penalized", "cost_critic")
 # The policy update rule (rcpo_jax.updates dispatches on it); the first-order constrained
 # rules read a cost critic's advantage, so they need advantage='cost_critic'.
@@ -276,6 +278,13 @@ class Config:
         "PID Lagrangian: updates over which the derivative term measures the smoothed cost's "
         "rise (OmniSafe pid_d_delay)",
         POSITIVE_INT,
+    )
+    mjx_impl: str = _static(
+        "jax",
+        "how the MJX envs step MuJoCo: 'jax' = MJX's XLA implementation (any device); 'warp' "
+        "= MuJoCo Warp through MJX (NVIDIA GPUs; needs warp-lang, the 'warp' extra; on a "
+        "CPU it runs, slowly); plain-JAX envs (CartPole) and adapted envs take only 'jax'",
+        OneOf(MJX_IMPLS),
     )
     # Traced: plain numbers inside the compiled program, so a sweep over them compiles once.
     seed: int = _traced(
@@ -769,6 +778,14 @@ def _validate(config: Config) -> None:
         raise ValueError(
             f"total_timesteps: must be at least num_envs * num_steps = {config.batch_size} "
             f"(got {config.total_timesteps})"
+        )
+    if config.mjx_impl != "jax" and "impl" not in getattr(
+        env_class(config.env), "__dataclass_fields__", {}
+    ):
+        raise ValueError(
+            f"mjx_impl: {config.mjx_impl!r} is an implementation of MJX, and env {config.env!r} "
+            "does not step MJX itself; it takes only 'jax' (MJX envs: halfcheetah and the "
+            "velocity suite)"
         )
     if config.policy_update in COST_ADVANTAGE_UPDATES and config.advantage != "cost_critic":
         raise ValueError(

@@ -23,7 +23,7 @@ def make_policy(config: Config, params: dict[str, Any], env: Env | None = None) 
 @functools.lru_cache(maxsize=32)
 def _episodes_fn(config: Config, num_episodes: int, deterministic: bool, members: int | None):
     """A jitted `fn(params, key) -> (return, cost, length)`, cached per static shape."""
-    env = acting.make_env(config)
+    env = acting.make_env(config, worlds=num_episodes * (members or 1))
     apply = acting.policy_apply(config, env)
 
     def episodes(params, key):

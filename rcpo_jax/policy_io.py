@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import os
 import shutil
+import warnings
 from typing import Any
 
 import jax
@@ -134,4 +136,18 @@ def load(path: str, member: int | None = None) -> Policy:
     elif member is not None:
         raise ValueError(f"member: {path} holds a single run; leave member (--member) out")
     params = jax.tree.map(jnp.asarray, params)
-    return Policy(config=config, params=params, axes=axes, member=member)
+    return Policy(config=_runnable_here(config, path), params=params, axes=axes, member=member)
+
+
+def _runnable_here(config: Config, path: str) -> Config:
+    """`config`, on MJX's JAX implementation where it trained on Warp and warp-lang is not
+    installed here (a policy trained on a GPU, loaded on a laptop): the same physics within
+    float32 (`tests/test_warp.py`), said in a warning."""
+    if config.mjx_impl != "warp" or importlib.util.find_spec("warp") is not None:
+        return config
+    warnings.warn(
+        f"load: {path} was trained with mjx_impl='warp' and warp-lang is not installed here; "
+        "its env steps on MJX's JAX implementation instead (the same physics within float32)",
+        stacklevel=3,
+    )
+    return config.replace(mjx_impl="jax")

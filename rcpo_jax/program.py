@@ -182,16 +182,22 @@ def _all_finite(tree: Any) -> jax.Array:
 
 
 def make_program(
-    config: Config, chunk_updates: int | None = None, freeze_diverged: bool = False
+    config: Config,
+    chunk_updates: int | None = None,
+    freeze_diverged: bool = False,
+    members: int | None = None,
 ) -> Program:
     """Build `init` and `run` for a config; `run` performs up to `chunk_updates` updates.
 
     Only the static fields of `config` are read. With `freeze_diverged`, a member whose
     update produced a non-finite loss or parameter keeps its last finite state (flagged
-    `finite=False`) instead of taking the update.
+    `finite=False`) instead of taking the update. `members`: how many members the program
+    will be vmapped over, where known (MuJoCo Warp sizes its shared buffers for members x
+    num_envs worlds; `acting.make_env`).
     """
     config = config.static_only()
-    env = acting.make_env(config)
+    worlds = None if members is None else members * config.num_envs
+    env = acting.make_env(config, worlds=worlds)
     actor, critic = acting.make_networks(config, env)
     cost_critic = acting.make_cost_critic(config, env)
     chunk_updates = config.num_updates if chunk_updates is None else chunk_updates
@@ -202,7 +208,7 @@ def make_program(
     def init(hp: HyperParams) -> TrainState:
         key = jax.random.PRNGKey(hp.seed)
         key, actor_key, critic_key, env_key = jax.random.split(key, 4)
-        reset = jax.vmap(acting.make_env(config, hp).reset)
+        reset = jax.vmap(acting.make_env(config, hp, worlds).reset)
         timestep = reset(jax.random.split(env_key, num_envs))
         dummy = jnp.zeros((env.observation_size,), jnp.float32)
         actor_params = actor.init(actor_key, dummy)
@@ -323,7 +329,7 @@ def make_program(
 
     def update_step(state: TrainState, hp: HyperParams) -> tuple[TrainState, Metrics]:
         key, rollout_key, update_key = jax.random.split(state.key, 3)
-        env_hp = acting.make_env(config, hp)  # a transform's numbers are traced
+        env_hp = acting.make_env(config, hp, worlds)  # a transform's numbers are traced
         timestep, traj = acting.unroll(
             env_hp, training_policy(state), state.timestep, rollout_key, num_steps
         )

@@ -27,7 +27,7 @@ extras=${1:-}
 .venv/bin/python -m pip install -q -e ".${extras:+[$extras]}"
 if [[ ",$extras," == *,dev,* ]]; then
   # The adapter tests' Playground and gymnax, without their pins: playground 0.2.0 requires
-  # warp-lang (400 MB, unused with impl="jax"), gymnax 1.1.0 jax < 0.12 (this venv has 0.12).
+  # packages its adapter does not use, gymnax 1.1.0 jax < 0.12 (this venv has 0.12).
   .venv/bin/python -m pip install -q --no-deps playground==0.2.0 gymnax==1.1.0
 fi
 echo "setup.sh: .venv ready ($(.venv/bin/python --version), jax $(.venv/bin/python -c 'import jax; print(jax.__version__)'))"

@@ -177,8 +177,10 @@ def test_validation_checks_each_fields_declared_allowed_values():
     for name, allowed in declared.items():
         if isinstance(allowed, OneOf):
             # A base that the cross-field checks accept for every choice: FOCOPS, CUP and P3O
-            # read a cost critic; Saute and early termination spend a positive budget.
-            base = Config(advantage="cost_critic", cost_limit=1.0)
+            # read a cost critic; Saute and early termination spend a positive budget; Warp
+            # is an implementation of MJX, so of an MJX env.
+            env = {"env": "halfcheetah"} if name == "mjx_impl" else {}
+            base = Config(advantage="cost_critic", cost_limit=1.0, **env)
             for value in allowed.values:
                 assert getattr(base.replace(**{name: value}), name) == value
             for value in ("no-such-choice", 1 if True in allowed.values else None):

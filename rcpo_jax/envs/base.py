@@ -61,9 +61,25 @@ class Timestep:
         return jnp.logical_or(self.terminated, self.truncated)
 
 
+def _shared_buffers(node: Any) -> bool:
+    """MuJoCo Warp's own part of an mjx.Data (`Data._impl` with impl='warp'): buffers that
+    MuJoCo Warp shares among all the worlds of a call and refills on every step."""
+    return type(node).__name__ == "DataWarp"
+
+
 def tree_select(pred: jax.Array, on_true: Any, on_false: Any) -> Any:
-    """Elementwise `where` over two pytrees of the same structure, with a scalar predicate."""
-    return jax.tree.map(lambda a, b: jnp.where(pred, a, b), on_true, on_false)
+    """Elementwise `where` over two pytrees of the same structure, with a scalar predicate.
+
+    MuJoCo Warp's shared buffers are not one world's to select: `on_false`'s are kept
+    (selecting them per world under a vmap would give each world a copy of the buffer).
+    Every step recomputes them from the state (qpos, qvel, ctrl, ...), which is selected.
+    """
+    return jax.tree.map(
+        lambda a, b: b if _shared_buffers(a) else jnp.where(pred, a, b),
+        on_true,
+        on_false,
+        is_leaf=_shared_buffers,
+    )
 
 
 @dataclasses.dataclass(frozen=True)

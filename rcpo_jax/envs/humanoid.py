@@ -8,7 +8,7 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
-from rcpo_jax.envs.locomotion import VelocityTask, mujoco_modules
+from rcpo_jax.envs.locomotion import VelocityTask
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,6 +41,7 @@ class HumanoidVelocity(VelocityTask):
     action_size: ClassVar[int] = 17
     xml_file: ClassVar[str] = "humanoid.xml"
     reset_forward: ClassVar[bool] = True
+    rne_postconstraint: ClassVar[bool] = True
     planar: ClassVar[bool] = True
     reference_id: ClassVar[str] = "Humanoid-v4"
     reference_fields: ClassVar[tuple[str, ...]] = (
@@ -51,10 +52,6 @@ class HumanoidVelocity(VelocityTask):
         "healthy_z_range",
         "reset_noise_scale",
     )
-
-    def physics_step(self, data, ctrl: jax.Array):
-        _, mjx = mujoco_modules()
-        return mjx.rne_postconstraint(self.model, super().physics_step(data, ctrl))
 
     def observe(self, data) -> jax.Array:
         parts = [

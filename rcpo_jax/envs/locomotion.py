@@ -57,10 +57,26 @@ def mujoco_modules():
             "(in a clone of the repository: scripts/setup.sh mujoco)"
         ) from None
     with contextlib.redirect_stdout(io.StringIO()):
-        # MJX prints "Failed to import warp" when the optional Warp backend is absent;
-        # this library never uses Warp.
+        # MJX prints "Failed to import warp" when the optional Warp backend is absent: only
+        # mjx_impl='warp' needs it, and says so itself (warp_module).
         from mujoco import mjx
     return mujoco, mjx
+
+
+IMPLS = ("jax", "warp")
+
+
+def warp_module():
+    """warp-lang, or a one-line error naming what to install (mjx_impl='warp')."""
+    try:
+        import warp
+    except ModuleNotFoundError:
+        raise ModuleNotFoundError(
+            "mjx_impl: 'warp' needs warp-lang: pip install 'rcpo_jax[warp]' (warp-lang "
+            "1.18.0, mujoco-mjx's own pin; in a clone: scripts/setup.sh warp), or use "
+            "mjx_impl='jax'"
+        ) from None
+    return warp
 
 
 @contextlib.contextmanager
@@ -93,20 +109,70 @@ def compile_model(xml_file: str):
 
 
 @functools.lru_cache(maxsize=32)
-def load_model(xml_file: str, solver_iterations: int, solver_ls_iterations: int):
-    """(MjModel, mjx.Model) with the given solver iteration counts, put on the device once.
+def load_model(
+    xml_file: str,
+    solver_iterations: int,
+    solver_ls_iterations: int,
+    impl: str = "jax",
+    rne_postconstraint: bool = False,
+):
+    """(MjModel, mjx.Model) with the given solver iteration counts, put on the device once
+    for MJX's implementation `impl`.
 
     MJX has no PGS solver: a model whose XML asks for it (Gymnasium's humanoid.xml) runs
-    Newton's method instead, and says so in its env's docstring.
+    Newton's method instead, and says so in its env's docstring. With `rne_postconstraint`
+    MuJoCo Warp's step computes the constraint forces on the bodies (cfrc_ext, cfrc_int)
+    itself, as MuJoCo C's does where a model needs them (on JAX the env calls
+    `mjx.rne_postconstraint` after the step; MJX offers that function on JAX only).
     """
     mujoco, mjx = mujoco_modules()
+    if impl == "warp":
+        warp_module()
     mj_model = compile_model(xml_file)
     if mj_model.opt.solver == mujoco.mjtSolver.mjSOL_PGS:
         mj_model.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     mj_model.opt.iterations = solver_iterations
     mj_model.opt.ls_iterations = solver_ls_iterations
     with jax.ensure_compile_time_eval():  # concrete arrays even when first called in a trace
-        return mj_model, mjx.put_model(mj_model)
+        model = mjx.put_model(mj_model, impl=impl)
+    if impl == "warp":
+        model = _warp_options(model, rne_postconstraint)
+    return mj_model, model
+
+
+def _warp_options(model, rne_postconstraint: bool):
+    """MuJoCo Warp's own options for these envs: the constraint forces on the bodies where
+    the env reads them, and no message when the solver stops at its iteration counts (the
+    envs' speed knob, chosen and measured: MJX on JAX stops there silently too). Warnings
+    that a buffer overflowed (contacts, constraint rows) stay on."""
+    from mujoco.mjx.third_party.mujoco_warp import OverflowType
+
+    options = model.opt._impl
+    quiet = options.warn_overflow & ~int(OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS)
+    options = options.replace(
+        warn_overflow=int(quiet),
+        run_rne_postconstraint=options.run_rne_postconstraint or rne_postconstraint,
+    )
+    return model.replace(opt=model.opt.replace(_impl=options))
+
+
+@functools.lru_cache(maxsize=32)
+def warp_data(xml_file: str, solver_iterations: int, solver_ls_iterations: int, max_worlds: int):
+    """A fresh mjx.Data on MuJoCo Warp whose contact buffer holds `max_worlds` worlds.
+
+    MuJoCo Warp keeps the contacts of every world of a call in one buffer of `naconmax`
+    rows. Sized here as `max_worlds` times the contacts one world can have (the count
+    MJX's JAX implementation allocates per world, from the model's collision pairs), and
+    `njmax` as the constraint rows one world can have (the JAX implementation's too), so
+    no world's contacts or constraints are dropped while at most `max_worlds` step at once.
+    """
+    _, mjx = mujoco_modules()
+    mj_model = compile_model(xml_file)
+    per_world = mjx.make_data(mj_model, impl="jax")
+    contacts = max(1, per_world._impl.contact.dist.shape[0])
+    rows = max(1, per_world._impl.efc_J.shape[0])
+    with jax.ensure_compile_time_eval():
+        return mjx.make_data(mj_model, impl="warp", naconmax=contacts * max_worlds, njmax=rows)
 
 
 def velocity_cost(velocity: jax.Array, threshold: float, planar: bool) -> jax.Array:
@@ -133,6 +199,10 @@ class Locomotion(Env):
     reset_noise_scale: float = 0.1
     solver_iterations: int = 4
     solver_ls_iterations: int = 8
+    # MJX's implementation ("jax" or "warp", Config.mjx_impl) and, on Warp, the most worlds
+    # (members x envs of a sweep, or evaluation episodes) stepped at once (warp_data).
+    impl: str = "jax"
+    warp_max_worlds: int = 32_768
 
     xml_file: ClassVar[str] = ""
     simulator: ClassVar[str] = "mjx"
@@ -140,21 +210,33 @@ class Locomotion(Env):
     # s * standard normal ("normal"), per class.
     velocity_noise: ClassVar[str] = "uniform"
     reset_forward: ClassVar[bool] = False
+    # The observation reads the constraint forces on the bodies (cfrc_ext), which MuJoCo's
+    # step leaves unset unless asked (load_model).
+    rne_postconstraint: ClassVar[bool] = False
     # MuJoCo C's tracking camera for rendered episodes.
     camera_body: ClassVar[int] = 1
     camera_distance: ClassVar[float] = 4.0
     camera_elevation: ClassVar[float] = -15.0
 
     def __post_init__(self) -> None:
-        for name in ("frame_skip", "solver_iterations", "solver_ls_iterations"):
+        names = ("frame_skip", "solver_iterations", "solver_ls_iterations", "warp_max_worlds")
+        for name in names:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name}: must be a positive integer (got {value!r})")
-        load_model(self.xml_file, self.solver_iterations, self.solver_ls_iterations)  # fail early
+        if self.impl not in IMPLS:
+            raise ValueError(f"impl: must be one of {list(IMPLS)} (got {self.impl!r})")
+        _ = self._models  # fail early: a missing extra, a missing warp-lang
 
     @property
     def _models(self):
-        return load_model(self.xml_file, self.solver_iterations, self.solver_ls_iterations)
+        return load_model(
+            self.xml_file,
+            self.solver_iterations,
+            self.solver_ls_iterations,
+            self.impl,
+            self.rne_postconstraint,
+        )
 
     @property
     def model(self):
@@ -195,7 +277,16 @@ class Locomotion(Env):
             qvel = noise * jax.random.normal(vel_key, (model.nv,), jnp.float32)
         else:
             qvel = jax.random.uniform(vel_key, (model.nv,), jnp.float32, -noise, noise)
-        data = mjx.make_data(model).replace(qpos=qpos, qvel=qvel)
+        if self.impl == "warp":
+            fresh = warp_data(
+                self.xml_file,
+                self.solver_iterations,
+                self.solver_ls_iterations,
+                self.warp_max_worlds,
+            )
+        else:
+            fresh = mjx.make_data(model)
+        data = fresh.replace(qpos=qpos, qvel=qvel)
         if self.reset_forward:
             data = mjx.forward(model, data)
         return data, self.observe(data)
@@ -212,6 +303,8 @@ class Locomotion(Env):
         data, _ = jax.lax.scan(
             lambda d, _: (mjx.step(model, d), None), data, length=self.frame_skip
         )
+        if self.rne_postconstraint and self.impl == "jax":
+            data = mjx.rne_postconstraint(model, data)  # Warp's step did it (load_model)
         return data
 
     def render_state(self, timestep) -> jax.Array:
