@@ -7,11 +7,11 @@ import functools
 import os
 from typing import Any
 
-import jax
 import numpy as np
 
 from rcpo_jax import rundir
 from rcpo_jax.config import Config
+from rcpo_jax.envs.base import take_members
 from rcpo_jax.program import params_of
 
 
@@ -83,7 +83,7 @@ class Result:
             raise ValueError("member: this Result is a single run, not a sweep")
         if not 0 <= index < self.num_members:
             raise ValueError(f"member: index must be in [0, {self.num_members}) (got {index})")
-        pick = functools.partial(jax.tree.map, lambda x: x[index])
+        pick = functools.partial(take_members, index=index)
         return Result(
             config=self.member_config(index),
             metrics={k: v[index] for k, v in self.metrics.items()},

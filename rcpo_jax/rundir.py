@@ -33,6 +33,7 @@ import numpy as np
 
 from rcpo_jax import jsonio
 from rcpo_jax.config import Config
+from rcpo_jax.envs.base import take_members
 from rcpo_jax.paths import check_new_path
 
 CONFIG_FILE = "config.json"
@@ -451,7 +452,7 @@ def read_newest_state(path: str) -> tuple[Config, dict | None, int | None, Any]:
     found, failures = _newest_readable(path, abstract_of)
     if found:
         _warn_fallback(failures, f"reading update {found[0]} instead")
-        state = jax.tree.map(lambda x: x[:members] if axes else x[0], found[1])
+        state = take_members(found[1], slice(0, members) if axes else 0)
         return config, axes, found[0], state
     if failures:
         raise CheckpointError(f"run_dir: no checkpoint of {path} can be read ({_listed(failures)})")

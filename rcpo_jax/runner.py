@@ -34,6 +34,7 @@ from rcpo_jax.config import (
     stack_hyperparams,
     static_field_names,
 )
+from rcpo_jax.envs.base import take_members
 from rcpo_jax.program import params_of
 from rcpo_jax.result import Result
 from rcpo_jax.rundir import RunDir, to_host
@@ -328,7 +329,7 @@ def run_members(
     jax.block_until_ready(state)
     run_seconds = time.perf_counter() - start - eval_seconds
     if padded != members:
-        state = jax.tree.map(lambda x: x[:members], state)
+        state = take_members(state, slice(0, members))
     return Members(
         state=state,
         metrics=_concat(pieces),
@@ -341,7 +342,7 @@ def run_members(
 
 def _result(config, axes, ran: Members, options: RunOptions) -> Result:
     single = axes is None
-    pick = functools.partial(jax.tree.map, lambda x: x[0]) if single else (lambda tree: tree)
+    pick = functools.partial(take_members, index=0) if single else (lambda tree: tree)
     result = Result(
         config=config,
         metrics={k: v[0] for k, v in ran.metrics.items()} if single else ran.metrics,

@@ -69,17 +69,18 @@ def test_a_select_keeps_warps_shared_buffers():
     assert picked._impl is stepped._impl  # the buffers every world shares: kept whole
 
 
+def _tiny_warp_config(**fields) -> Config:
+    """Hopper's preset on Warp, two updates of 2 envs x 8 steps."""
+    sizes = dict(num_envs=2, num_steps=8, num_minibatches=2, update_epochs=1)
+    return Config.preset(
+        "hopper-velocity-fast", mjx_impl="warp", total_timesteps=32, **sizes, **fields
+    )
+
+
 @pytest.mark.timeout(900)
 def test_a_sweep_trains_on_warp_as_one_program():
     extra("warp")
-    config = Config.preset(
-        "hopper-velocity-fast",
-        mjx_impl="warp",
-        num_envs=2,
-        num_steps=8,
-        num_minibatches=2,
-        update_epochs=1,
-        total_timesteps=32,
+    config = _tiny_warp_config(
         lagrange_lr=0.05,
         cost_limit=-1.0,  # a limit no cost in {0, 1} meets: lambda must rise
         constraint_estimate="rollout",  # C from every step (no episode ends in 16)
@@ -108,3 +109,17 @@ def test_a_warp_policy_loads_where_warp_lang_is_missing(monkeypatch):
     monkeypatch.undo()
     if importlib.util.find_spec("warp") is not None:
         assert policy_io._runnable_here(config, "runs/x") is config
+
+
+@pytest.mark.timeout(900)
+def test_one_run_on_warp_trains_saves_and_loads(tmp_path):
+    extra("warp")
+    config = _tiny_warp_config()
+    run_dir = str(tmp_path / "run")
+    result = rcpo_jax.train(config, run_dir=run_dir)  # a single member: no member axis left
+    assert np.asarray(result.metrics["lagrange_multiplier"]).shape == (2,)
+    policy = rcpo_jax.load(run_dir)
+    assert policy.config.mjx_impl == "warp"
+    assert np.all(np.isfinite(np.asarray(policy(np.zeros(policy.env.observation_size)))))
+    loaded = rcpo_jax.load_run(run_dir)  # the checkpoint's state, member 0 taken
+    assert len(loaded.metrics["timesteps"]) == 2 and int(loaded.state.update) == 2

@@ -67,6 +67,16 @@ def _shared_buffers(node: Any) -> bool:
     return type(node).__name__ == "DataWarp"
 
 
+def take_members(tree: Any, index: Any) -> Any:
+    """`x[index]` of every leaf of a member-stacked tree (a sweep's TrainState): one member
+    (an int) or several (a slice). MuJoCo Warp's shared buffers come out of a vmap without
+    the member axis (one buffer for every world of the call) and are kept whole; they hold
+    nothing between steps (`tree_select`)."""
+    return jax.tree.map(
+        lambda x: x if _shared_buffers(x) else x[index], tree, is_leaf=_shared_buffers
+    )
+
+
 def tree_select(pred: jax.Array, on_true: Any, on_false: Any) -> Any:
     """Elementwise `where` over two pytrees of the same structure, with a scalar predicate.
 

@@ -76,6 +76,9 @@ def warp_module():
             "1.18.0, mujoco-mjx's own pin; in a clone: scripts/setup.sh warp), or use "
             "mjx_impl='jax'"
         ) from None
+    # Warp prints a line per kernel module it loads (dozens before the first step) unless
+    # quiet; its warnings (a missing CUDA driver, buffer overflows) still show.
+    warp.config.quiet = True
     return warp
 
 
