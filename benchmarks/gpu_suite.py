@@ -23,8 +23,8 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
      0.02 as a second one; 3 seeds, 1M steps each: 42 + 3 members, both cost measures);
   5. profile_pid: the fine profile's lambdas with PID gains of a larger integral term
      (K_i 0.05 and 0.1 at K_p 3, K_i 0.05 at K_p 1: on the CPU K_i 0.05 K_p 3 ended nearest
-     the front), 3 seeds; profile: the coarse
-     profile (lambdas 0 to 10, RCPO at lr 0.02, 3 seeds, 1M steps);
+     the front), 3 seeds; profile: the coarse profile (lambdas 0 to 10, RCPO at lr 0.02, 3
+     seeds, 1M steps);
   6. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left);
   7. velocity_focops, velocity_cup, velocity_cpo, velocity_trpolag, velocity_pcpo,
      velocity_p3o, velocity_pposaute, velocity_cppopid: one ALGORITHMS row of the velocity
@@ -122,8 +122,9 @@ SECTIONS = {
         f"lambda_profile {TOY} --lambdas 0.1 0.3 {FINE_RULES}",
         240, 0.6,
     ),
-    # Issue 26's next measurement: the PID gains that ended nearest the limit on the CPU
-    # (1 seed, NOTES 59: K_p 1, K_p 3, K_p 0.2 with K_d 1) on the fine grid, 3 seeds, 1M steps.
+    # Issue 26's next measurement: a larger integral gain beside the 3-seed best so far (K_p
+    # 3, NOTES 61; on the CPU, 1 seed, K_i 0.05 K_p 3 ended nearest the front, NOTES 62) on
+    # the fine grid, 3 seeds, 1M steps.
     "profile_pid": (
         f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS}"
         " --pid 0.05 3 0 --pid 0.1 3 0 --pid 0.05 1 0",

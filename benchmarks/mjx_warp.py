@@ -14,8 +14,8 @@ a vmap over worlds; compile timed apart, one warm-up call, the median of `--repe
 calls (each blocked until ready). Both implementations step the library's own models
 (`rcpo_jax.envs.make(name, impl=...)`); on Warp with the contact buffer, shared by all
 worlds of a call, sized for the env's default `warp_max_worlds` (32,768 worlds, what
-`envs.make(name, impl="warp")` gives a user who steps the env directly;
-`locomotion.warp_data`) and sized for the B worlds alone (what the library's training and
+`envs.make(name, impl="warp")` gives a user who steps the env directly; `env.fresh_data`)
+and sized for the B worlds alone (what the library's training and
 evaluation do: `acting.make_env(..., worlds=...)`). Training: the env's preset
 (`halfcheetah-fast`, `NAME-velocity-fast`) trained by `rcpo_jax.sweep` with
 `mjx_impl="jax"` and `"warp"`, `--train-members` seeds for `--train-updates` updates,
@@ -59,20 +59,11 @@ def warp_version() -> str | None:
 def _put(env_name: str, impl: str, max_worlds: int | None = None):
     """(env, mjx.Model, a fresh Data) as the library steps `env_name` on `impl`: the env's
     own model (its solver settings; on Warp its options, `locomotion.load_model`) and on Warp
-    the library's buffers, sized for `max_worlds` worlds (the env's `warp_max_worlds`
-    default when None)."""
-    from mujoco import mjx
-
-    from rcpo_jax.envs import locomotion
-
-    env = rcpo_jax.envs.make(env_name, impl=impl)
-    if impl == "jax":
-        return env, env.model, mjx.make_data(env.model)
-    worlds = env.warp_max_worlds if max_worlds is None else max_worlds
-    fresh = locomotion.warp_data(
-        env.xml_file, env.solver_iterations, env.solver_ls_iterations, worlds
-    )
-    return env, env.model, fresh
+    its buffers, sized for `max_worlds` worlds (the env's `warp_max_worlds` default when
+    None)."""
+    sizes = {} if max_worlds is None or impl == "jax" else {"warp_max_worlds": max_worlds}
+    env = rcpo_jax.envs.make(env_name, impl=impl, **sizes)
+    return env, env.model, env.fresh_data()
 
 
 def _starts(env, batch: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -160,22 +160,23 @@ def _warp_options(model, rne_postconstraint: bool):
 
 
 @functools.lru_cache(maxsize=32)
-def warp_data(xml_file: str, solver_iterations: int, solver_ls_iterations: int, max_worlds: int):
-    """A fresh mjx.Data on MuJoCo Warp whose contact buffer holds `max_worlds` worlds.
+def warp_data(env: Locomotion):
+    """A fresh mjx.Data of `env`'s model on MuJoCo Warp, its contact buffer sized for
+    `env.warp_max_worlds` worlds.
 
     MuJoCo Warp keeps the contacts of every world of a call in one buffer of `naconmax`
-    rows. Sized here as `max_worlds` times the contacts one world can have (the count
+    rows. Sized here as `warp_max_worlds` times the contacts one world can have (the count
     MJX's JAX implementation allocates per world, from the model's collision pairs), and
     `njmax` as the constraint rows one world can have (the JAX implementation's too), so
-    no world's contacts or constraints are dropped while at most `max_worlds` step at once.
+    no world's contacts or constraints are dropped while at most that many step at once.
     """
     _, mjx = mujoco_modules()
-    mj_model = compile_model(xml_file)
-    per_world = mjx.make_data(mj_model, impl="jax")
+    per_world = mjx.make_data(env.mj_model, impl="jax")
     contacts = max(1, per_world._impl.contact.dist.shape[0])
     rows = max(1, per_world._impl.efc_J.shape[0])
+    naconmax = contacts * env.warp_max_worlds
     with jax.ensure_compile_time_eval():
-        return mjx.make_data(mj_model, impl="warp", naconmax=contacts * max_worlds, njmax=rows)
+        return mjx.make_data(env.mj_model, impl="warp", naconmax=naconmax, njmax=rows)
 
 
 def velocity_cost(velocity: jax.Array, threshold: float, planar: bool) -> jax.Array:
@@ -280,19 +281,16 @@ class Locomotion(Env):
             qvel = noise * jax.random.normal(vel_key, (model.nv,), jnp.float32)
         else:
             qvel = jax.random.uniform(vel_key, (model.nv,), jnp.float32, -noise, noise)
-        if self.impl == "warp":
-            fresh = warp_data(
-                self.xml_file,
-                self.solver_iterations,
-                self.solver_ls_iterations,
-                self.warp_max_worlds,
-            )
-        else:
-            fresh = mjx.make_data(model)
-        data = fresh.replace(qpos=qpos, qvel=qvel)
+        data = self.fresh_data().replace(qpos=qpos, qvel=qvel)
         if self.reset_forward:
             data = mjx.forward(model, data)
         return data, self.observe(data)
+
+    def fresh_data(self):
+        """An mjx.Data of this env's model at its defaults, on its implementation (on Warp
+        with buffers for `warp_max_worlds` worlds: `warp_data`)."""
+        _, mjx = mujoco_modules()
+        return warp_data(self) if self.impl == "warp" else mjx.make_data(self.model)
 
     def observe(self, data) -> jax.Array:
         """The observation of an mjx.Data (float32)."""
