@@ -54,7 +54,7 @@ def test_warp_steps_and_resets_like_jax():
     obs, reward, cost, done = _rollout("warp", 3, 10)
     assert jax_done.sum() == done.sum() == 6  # steps 4 and 8 of each world: two resets
     np.testing.assert_array_equal(done, jax_done)
-    # Measured here (2-core CPU): obs within 4.1e-6 over 30 steps; float32 on both sides.
+    # float32 on both sides (benchmarks.mjx_warp on the CPU: Hopper's qvel within 3.4e-6).
     np.testing.assert_allclose(obs, jax_obs, atol=1e-4)
     np.testing.assert_allclose(reward, jax_reward, atol=1e-4)
     np.testing.assert_array_equal(cost, jax_cost)
