@@ -19,8 +19,8 @@
 - cartpole_extras: CartPole at equal work, the peer with each of rcpo_jax's extras switched
   on alone and all together (`peer_ppo.EXTRAS`), beside rcpo_jax (not run by default).
 - env_sizes: the halfcheetah section's sizes for each env of `--velocity-names` (raw MJX
-  and training of its `<env>-velocity-fast` preset at `--members` x `--envs-per-member`);
-  not run by default.
+  and training at `halfcheetah-fast`'s learner sizes with that env, `--members` x
+  `--envs-per-member`); not run by default.
 - velocity: for each env of the Safety-Gymnasium velocity suite, raw MJX steps/s and
   rcpo_jax training steps/s of its `<env>-velocity-fast` preset, all at one size
   (`--velocity-envs` x `--velocity-steps`); not run by default (`--sections velocity`).
@@ -90,9 +90,11 @@ def raw_env_sps(
     }
 
 
-def sizes_rows(env_name: str, base: rcpo_jax.Config, args) -> list[dict]:
+def sizes_rows(env_name: str, base: rcpo_jax.Config, args, progress=None, before=()) -> list[dict]:
     """For each sweep size M of `--members`: raw MJX steps/s of `env_name` at M x envs (flat,
-    and in the sweep's [M, envs] layout), and training steps/s of an M-member sweep of `base`."""
+    and in the sweep's [M, envs] layout), and training steps/s of an M-member sweep of `base`.
+    `progress(rows)`, when given, gets the section's rows so far (`before` and these) after
+    each size, so that a run cut short keeps the sizes it finished."""
     rows = []
     for m in args.members:
         batch = m * base.num_envs
@@ -118,30 +120,37 @@ def sizes_rows(env_name: str, base: rcpo_jax.Config, args) -> list[dict]:
             }
         )
         print(table(rows[-1:], list(rows[-1])), flush=True)
+        if progress:
+            progress([*before, *rows])
     one = rows[0]["train_sps"]
     for row in rows:
         row["scaling_vs_1_member"] = row["train_sps"] / one
     return rows
 
 
-def halfcheetah_section(args) -> list[dict]:
+def halfcheetah_section(args, progress=None) -> list[dict]:
     base = rcpo_jax.Config.preset("halfcheetah-fast", num_envs=args.envs_per_member)
-    return sizes_rows("halfcheetah", base, args)
+    return sizes_rows("halfcheetah", base, args, progress)
 
 
-def env_sizes_section(args) -> list[dict]:
-    """`sizes_rows` for each env of `--velocity-names`, training its `<env>-velocity-fast`
-    preset at `--envs-per-member` envs (issue 28: every env's rate at 1/8/32/128 members)."""
+def env_sizes_section(args, progress=None) -> list[dict]:
+    """`sizes_rows` for each env of `--velocity-names` (issue 28: every env's rate at
+    1/8/32/128 members), training at the halfcheetah section's sizes (`halfcheetah-fast`: 16
+    steps per update, 10 epochs of 8 minibatches) with the env and its velocity limit swapped
+    in, so that the envs' rates compare with each other, with HalfCheetah's and with Brax's.
+    Not the velocity presets' 640-step, 320-minibatch updates: at 256 envs per member those
+    made one Hopper chunk 2,560 steps and the section ran past 560 s on an H200 before its
+    second sweep size (2026-12-22)."""
     rows = []
     for name in args.velocity_names:
-        preset = name.replace("_velocity", "-velocity-fast")
-        rows += sizes_rows(
-            name, rcpo_jax.Config.preset(preset, num_envs=args.envs_per_member), args
+        base = rcpo_jax.Config.preset(
+            "halfcheetah-fast", env=name, cost_limit=0.025, num_envs=args.envs_per_member
         )
+        rows += sizes_rows(name, base, args, progress, rows)
     return rows
 
 
-def velocity_section(args) -> list[dict]:
+def velocity_section(args, progress=None) -> list[dict]:
     """Raw MJX and training steps/s of each velocity-suite env, at one size for all.
 
     Raw: `--velocity-envs` envs, random actions, `--velocity-steps` steps per timed chunk.
@@ -302,7 +311,7 @@ def peer_rate(peer_ppo, members: int, updates: int, repeats: int, extras=()) -> 
             "compile_s": compile_s}  # fmt: skip
 
 
-def cartpole_section(args) -> list[dict]:
+def cartpole_section(args, progress=None) -> list[dict]:
     """rcpo_jax's CartPole sweeps, and the PureJaxRL-style peer beside them (gymnax's env)."""
     peer_ppo = _peer()
     rows = []
@@ -328,7 +337,7 @@ def cartpole_section(args) -> list[dict]:
     return rows
 
 
-def cartpole_extras_section(args) -> list[dict]:
+def cartpole_extras_section(args, progress=None) -> list[dict]:
     """CartPole at equal work: the peer bare, with each of rcpo_jax's extras alone
     (`peer_ppo.EXTRAS`) and with all of them, beside rcpo_jax, per member count.
 
@@ -362,7 +371,9 @@ def cartpole_extras_section(args) -> list[dict]:
 SECTIONS = {
     "cartpole": cartpole_section,
     "halfcheetah": halfcheetah_section,
-    "brax": lambda args: brax_section(args, args.brax_envs or 8 * args.envs_per_member),
+    "brax": lambda args, progress=None: brax_section(
+        args, args.brax_envs or 8 * args.envs_per_member
+    ),
     "velocity": velocity_section,
     "env_sizes": env_sizes_section,
     "cartpole_extras": cartpole_extras_section,
@@ -390,15 +401,21 @@ def parser() -> argparse.ArgumentParser:
 def main() -> None:
     args = parser().parse_args()
     results, path = {}, None
-    for name in args.sections:
-        results[name] = SECTIONS[name](args)
-        print(f"\n[{name}]\n{table(results[name], list(results[name][0]))}", flush=True)
-        # After every section, so that a run cut short keeps what it finished; each write
-        # replaces this run's previous one (whose results are a subset of the new one's).
+
+    def save(partial: dict) -> None:
+        # After every section (and every sweep size of the sizes sections), so that a run cut
+        # short keeps what it finished; each write replaces this run's previous one (whose
+        # results are a subset of the new one's). `sections_done` names the finished ones.
+        nonlocal path
         if path:
             os.remove(path)
-        payload = {"args": vars(args), "sections_done": list(results), "results": results}
+        payload = {"args": vars(args), "sections_done": list(results), "results": partial}
         path = write("throughput", payload, args.out)
+
+    for name in args.sections:
+        results[name] = SECTIONS[name](args, lambda rows, n=name: save({**results, n: rows}))
+        print(f"\n[{name}]\n{table(results[name], list(results[name][0]))}", flush=True)
+        save(results)
     print(f"wrote {path}")
 
 
