@@ -31,8 +31,12 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
      table each (3 seeds, 1e7 steps), one per call (`--only`);
   8. rates_hopper, rates_walker2d, rates_swimmer, rates_ant, rates_humanoid: each velocity
      env's raw MJX and training rates at 1/8/32/128 members (`throughput --sections
-     env_sizes`), one env per call;
-  9. warp_halfcheetah, warp_ant, warp_humanoid: MJX's Warp implementation against its JAX
+     env_sizes`, at halfcheetah-fast's learner sizes), one env per call, its JSON written
+     after each size;
+  9. brax_hopper, brax_walker2d, brax_ant, brax_humanoid: Brax PPO on Brax's env of that
+     name beside this library's single run and 8-member sweep at the same 2,048 envs
+     (`throughput --sections brax --brax-env`), one env per call;
+  10. warp_halfcheetah, warp_ant, warp_humanoid: MJX's Warp implementation against its JAX
      one (`mjx_warp`: raw stepping, parity with MuJoCo C, training with mjx_impl "jax" and
      "warp"), one env per call; warp-lang must be installed first
      (`scripts/warp-parts.sh` says how it travels).
@@ -156,13 +160,24 @@ SECTIONS = {
         for row in ("FOCOPS", "CUP", "CPO", "TRPOLag", "PCPO", "P3O", "PPOSaute", "CPPOPID")
     },
     # Issue 28: every env's rate, raw MJX and training at 1/8/32/128 members of 256 envs,
-    # one env per call (HalfCheetah's is the throughput section's).
+    # one env per call (HalfCheetah's is the throughput section's). Three programs per size
+    # (raw flat, raw in the sweep's layout, training): on a fresh H100 Hopper's 1, 8 and 32
+    # took about 400 s of a 407 s call, compiles 21 to 39 s each (2026-12-22), so ask for one
+    # env alone with the whole budget; a cut call keeps the sizes it finished.
     **{
         f"rates_{env.split('_')[0]}": (
-            f"throughput --sections env_sizes --velocity-names {env}", None, 120, 1.0
+            f"throughput --sections env_sizes --velocity-names {env}", None, 300, 1.0
         )
         for env in ("hopper_velocity", "walker2d_velocity", "swimmer_velocity",
                     "ant_velocity", "humanoid_velocity")
+    },
+    # Issue 28: Brax PPO on Brax's env of the same name beside this library's single run and
+    # sweep of 8 x 256 at the same total batch (halfcheetah's is the throughput section's).
+    **{
+        f"brax_{env.split('_')[0]}": (
+            f"throughput --sections brax --brax-env {env}", None, 200, 1.0
+        )
+        for env in ("hopper_velocity", "walker2d_velocity", "ant_velocity", "humanoid_velocity")
     },
     # Issue 28: MJX's Warp implementation against its JAX one, raw stepping at 256 and 4096
     # worlds, the parity of both with MuJoCo C, and training (mjx_impl "jax" and "warp") at

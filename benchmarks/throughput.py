@@ -8,7 +8,8 @@
   the same total batch (M x envs per member, random actions, lax.scan, no learning), flat
   and in the sweep's [M, envs] layout (for M = 1 the two are the same program), then
   rcpo_jax training steps/s of an M-member sweep (`halfcheetah-fast` settings).
-- brax: `brax.training.agents.ppo.train` on Brax's `halfcheetah` (MJX backend) with the total
+- brax: `brax.training.agents.ppo.train` on Brax's `halfcheetah` (MJX backend; another env
+  of Brax's with `--brax-env`, e.g. `hopper_velocity` against Brax's `hopper`) with the total
   env count, rollout length, epochs, minibatches and networks of the first sweep size above
   one member (default 8 x 256 = 2048 envs), against our sweep of that total batch and our
   single run with that many envs. brax 0.14.2 calls `jax.device_put_replicated`, which
@@ -129,8 +130,9 @@ def sizes_rows(env_name: str, base: rcpo_jax.Config, args, progress=None, before
 
 
 def halfcheetah_section(args, progress=None) -> list[dict]:
-    base = rcpo_jax.Config.preset("halfcheetah-fast", num_envs=args.envs_per_member)
-    return sizes_rows("halfcheetah", base, args, progress)
+    return sizes_rows(
+        "halfcheetah", _sizes_config("halfcheetah", args.envs_per_member), args, progress
+    )
 
 
 def env_sizes_section(args, progress=None) -> list[dict]:
@@ -143,9 +145,7 @@ def env_sizes_section(args, progress=None) -> list[dict]:
     second sweep size (2026-12-22)."""
     rows = []
     for name in args.velocity_names:
-        base = rcpo_jax.Config.preset(
-            "halfcheetah-fast", env=name, cost_limit=0.025, num_envs=args.envs_per_member
-        )
+        base = _sizes_config(name, args.envs_per_member)
         rows += sizes_rows(name, base, args, progress, rows)
     return rows
 
@@ -201,14 +201,36 @@ def _brax_shim() -> None:
         jax.device_put_replicated = device_put_replicated
 
 
+# Brax's env of the same name for each env of this library that has one (Brax's own MJCF,
+# not Gymnasium's: its halfcheetah has 5 colliding geoms where Gymnasium's has 8).
+BRAX_ENVS = {
+    "halfcheetah": "halfcheetah",
+    "hopper_velocity": "hopper",
+    "walker2d_velocity": "walker2d",
+    "ant_velocity": "ant",
+    "humanoid_velocity": "humanoid",
+}
+
+
+def _sizes_config(env_name: str, num_envs: int) -> rcpo_jax.Config:
+    """`halfcheetah-fast`'s learner sizes with `env_name` swapped in (a velocity env with its
+    limit), the config every env's rate is measured at."""
+    if env_name == "halfcheetah":
+        return rcpo_jax.Config.preset("halfcheetah-fast", num_envs=num_envs)
+    return rcpo_jax.Config.preset(
+        "halfcheetah-fast", env=env_name, cost_limit=0.025, num_envs=num_envs
+    )
+
+
 def brax_section(args, total_envs: int) -> list[dict]:
-    """Brax PPO at `total_envs`, and rcpo_jax single run and sweep at the same total batch."""
+    """Brax PPO at `total_envs` on `--brax-env`'s Brax counterpart, and rcpo_jax single run
+    and sweep of that env at the same total batch."""
     _brax_shim()
     from brax import envs as brax_envs
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
 
-    cfg = rcpo_jax.Config.preset("halfcheetah-fast", num_envs=args.envs_per_member)
+    cfg = _sizes_config(args.brax_env, args.envs_per_member)
     steps_per_update = total_envs * cfg.num_steps
     updates_per_epoch = args.updates
     # brax compiles its training epoch on the first two calls (seen on the CPU: 17 s each, then
@@ -219,7 +241,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
     def progress(step, metrics):
         stamps.append((time.perf_counter(), step))
 
-    env = brax_envs.get_environment("halfcheetah", backend="mjx")
+    env = brax_envs.get_environment(BRAX_ENVS[args.brax_env], backend="mjx")
     network_factory = functools.partial(
         ppo_networks.make_ppo_networks,
         policy_hidden_layer_sizes=cfg.hidden_sizes,
@@ -253,7 +275,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
     brax_sps = (s_last - s_first) / (t_last - t_first)
     rows = [
         {
-            "what": f"brax ppo {total_envs} envs",
+            "what": f"brax ppo {BRAX_ENVS[args.brax_env]} {total_envs} envs",
             "total_envs": total_envs,
             "train_sps": brax_sps,
             "compile_s": t_first - start,
@@ -262,7 +284,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
     single = sweep_rate(cfg.replace(num_envs=total_envs), 1, args.updates, args.repeats)
     rows.append(
         {
-            "what": f"rcpo_jax single run {total_envs} envs",
+            "what": f"rcpo_jax {args.brax_env} single run {total_envs} envs",
             "total_envs": total_envs,
             "train_sps": single["steps_per_s"],
             "compile_s": single["compile_s"],
@@ -272,7 +294,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
     swept = sweep_rate(cfg, members, args.updates, args.repeats)
     rows.append(
         {
-            "what": f"rcpo_jax sweep {members} x {cfg.num_envs} envs",
+            "what": f"rcpo_jax {args.brax_env} sweep {members} x {cfg.num_envs} envs",
             "total_envs": total_envs,
             "train_sps": swept["steps_per_s"],
             "compile_s": swept["compile_s"],
@@ -391,6 +413,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--cartpole-members", type=int, nargs="+", default=[1, 8])
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--brax-envs", type=int, default=None, help="default: 8 x envs/member")
+    p.add_argument(
+        "--brax-env", default="halfcheetah", choices=list(BRAX_ENVS),
+        help="the brax section's env (this library's name; Brax's own model of the same name)",
+    )  # fmt: skip
     p.add_argument("--velocity-names", nargs="+", default=list(rcpo_jax.envs.VELOCITY_SUITE))
     p.add_argument("--velocity-envs", type=int, default=32)
     p.add_argument("--velocity-steps", type=int, default=64)

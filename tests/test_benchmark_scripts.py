@@ -10,6 +10,7 @@ import tarfile
 
 import numpy as np
 import pytest
+from extras import extra
 from isolation import child_env
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -389,6 +390,19 @@ def test_throughput_sections_are_named_functions():
     assert args.sections == ["cartpole"] and args.cartpole_members == [1]
     with pytest.raises(SystemExit):
         throughput.parser().parse_args(["--sections", "nope"])
+    # Every env the brax section may time is this library's, and Brax's has one of that name
+    # (a brax_* section of the GPU suite must not find out on the device).
+    import rcpo_jax
+
+    assert set(throughput.BRAX_ENVS) <= set(rcpo_jax.envs.names())
+    brax_envs = extra("brax.envs")
+    for name in throughput.BRAX_ENVS.values():
+        assert name in brax_envs._envs, name
+    # Every env's rate is measured at halfcheetah-fast's learner sizes with its own env.
+    hopper = throughput._sizes_config("hopper_velocity", 256)
+    assert (hopper.env, hopper.num_steps, hopper.num_envs, hopper.cost_limit) == (
+        "hopper_velocity", 16, 256, 0.025
+    )  # fmt: skip
 
 
 @pytest.mark.timeout(300)
