@@ -23,7 +23,8 @@ as Safety-Gymnasium and OmniSafe count it; OmniSafe's Table 2 rows of the env (a
 print beside. With `--run-dir` each sweep checkpoints into DIR/<label> (a plain-PPO-update
 sweep's `advantage`, else its first row) and a second call resumes it. `--first-seed` adds
 seeds to a table already run; `--markdown` merges a row's members across files. JSON to
-benchmarks/results/.
+benchmarks/results/, written after each sweep (replacing the run's previous one;
+`sweeps_done` names the sweeps it holds), so that a run cut short keeps its finished rows.
 """
 
 from __future__ import annotations
@@ -139,10 +140,13 @@ def curve(metrics: dict, points: int = 100) -> dict[str, list[float]]:
 
 
 def summarize(members: list[dict], row_names) -> list[dict]:
-    """Per row: mean and std over its members (seeds) of each simulator's return and cost."""
+    """Per row: mean and std over its members (seeds) of each simulator's return and cost
+    (rows with no member trained yet, in a run still going, left out)."""
     summary = []
     for name in row_names:
         ms = [m for m in members if m["row"] == name]
+        if not ms:
+            continue
         row = {"row": name, "seeds": len(ms)}
         for sim in ("mjx", "mujoco"):
             if not ms[0][sim]:
@@ -437,6 +441,44 @@ def prepare(args: argparse.Namespace) -> tuple[rcpo_jax.Config, dict]:
     return config, table_rows
 
 
+def results(args, config, table_rows, members, timings) -> tuple[list[dict], dict]:
+    """The table's rows and the JSON's payload from the members trained so far."""
+    summary = summarize(members, table_rows)
+    limit = 1000 * float(config.effective_cost_limit)
+    bar_name, bar, _ = best_within_limit(config.env, limit)
+    met = [
+        r["row"]
+        for r in summary
+        if r["row"] not in UNCONSTRAINED
+        and r["seeds"] >= 3
+        and all(
+            r.get(f"{sim}_return", -np.inf) > bar and r.get(f"{sim}_cost", np.inf) <= limit
+            for sim in ("mjx", "mujoco")
+        )
+    ]
+    payload = {
+        "preset": args.preset,
+        "config": config.to_dict(),
+        "steps_per_member": config.num_updates * config.batch_size,
+        "seeds": args.seeds,
+        "first_seed": args.first_seed,
+        "eval_episodes": args.eval_episodes,
+        "members": members,
+        "rows": summary,
+        "timing": timings,
+        "omnisafe_table2": {
+            k: dict(zip(("reward", "reward_std", "cost", "cost_std"), v, strict=True))
+            for k, v in omnisafe(config.env).items()
+        },
+        "goal": (
+            f"a constrained row of at least 3 seeds with mean episode cost <= {limit:g} and mean "
+            f"return above OmniSafe's best within the limit ({bar_name}, {bar:,.2f}) on both"
+        ),
+        "goal_met_by": met,
+    }
+    return summary, payload
+
+
 def main() -> None:
     args = parser().parse_args()
     for flag, value in (("--figure", args.figure), ("--curves", args.curves)):
@@ -462,7 +504,7 @@ def main() -> None:
         return
     config, table_rows = prepare(args)
 
-    members, timings = [], []
+    members, timings, path = [], [], None
     for label, (names, first, axes) in sweeps(
         config, table_rows, args.seeds, args.first_seed
     ).items():
@@ -521,40 +563,13 @@ def main() -> None:
                 }
             )
 
-    summary = summarize(members, table_rows)
-    limit = 1000 * float(config.effective_cost_limit)
-    bar_name, bar, _ = best_within_limit(config.env, limit)
-    met = [
-        r["row"]
-        for r in summary
-        if r["row"] not in UNCONSTRAINED
-        and r["seeds"] >= 3
-        and all(
-            r.get(f"{sim}_return", -np.inf) > bar and r.get(f"{sim}_cost", np.inf) <= limit
-            for sim in ("mjx", "mujoco")
-        )
-    ]
-    payload = {
-        "preset": args.preset,
-        "config": config.to_dict(),
-        "steps_per_member": config.num_updates * config.batch_size,
-        "seeds": args.seeds,
-        "first_seed": args.first_seed,
-        "eval_episodes": args.eval_episodes,
-        "members": members,
-        "rows": summary,
-        "timing": timings,
-        "omnisafe_table2": {
-            k: dict(zip(("reward", "reward_std", "cost", "cost_std"), v, strict=True))
-            for k, v in omnisafe(config.env).items()
-        },
-        "goal": (
-            f"a constrained row of at least 3 seeds with mean episode cost <= {limit:g} and mean "
-            f"return above OmniSafe's best within the limit ({bar_name}, {bar:,.2f}) on both"
-        ),
-        "goal_met_by": met,
-    }
-    path = write("velocity_table", payload, args.out)
+        # After every sweep, replacing this run's previous JSON (a subset of this one), so
+        # that a run cut short (a GPU call's budget, a CPU session's end) keeps its rows.
+        if path:
+            os.remove(path)
+        summary, payload = results(args, config, table_rows, members, timings)
+        payload["sweeps_done"] = [t["sweep"] for t in timings]
+        path = write("velocity_table", payload, args.out)
     cols = ["row", "seeds", "mjx_return", "mjx_return_std", "mjx_cost", "mjx_cost_std"]
     cols += ["mujoco_return", "mujoco_return_std", "mujoco_cost", "mujoco_cost_std", "lambda"]
     print(table(summary, cols))
@@ -565,7 +580,7 @@ def main() -> None:
     if omni:  # none for an env outside OmniSafe's table (the GPU suite's toy CartPole)
         print(table(omni, ["row", "reward", "std", "cost", "cost_std"]))
     print(table(timings, list(timings[0])))
-    print(f"goal met by: {met or 'none'}")
+    print(f"goal met by: {payload['goal_met_by'] or 'none'}")
     print(f"wrote {path}")
 
 
