@@ -48,12 +48,14 @@ DEFAULT_ENVS = ("halfcheetah", "ant_velocity", "humanoid_velocity")
 
 
 def warp_version() -> str | None:
-    """warp-lang's version, or None when it is not installed."""
+    """warp-lang's version (its per-module load lines quiet, as the library keeps them), or
+    None when it is not installed."""
+    from rcpo_jax.envs.locomotion import warp_module
+
     try:
-        import warp
-    except ImportError:
+        return warp_module().__version__
+    except ModuleNotFoundError:
         return None
-    return warp.__version__
 
 
 def _put(env_name: str, impl: str, max_worlds: int | None = None):
@@ -258,6 +260,15 @@ def main() -> None:
     for name in args.envs:
         checks.extend(parity(name, args))
         print(table(checks[-6:], list(checks[-1])), flush=True)
+        # Training first: raw stepping at these sizes is measured (mjx_warp-nvidia_h200-
+        # 20261222T002158 / T002526), training on Warp on a GPU is not, and a GPU call may be
+        # cut at its budget.
+        for members in args.train_members:
+            pair = [training_rate(name, impl, members, args) for impl in IMPLS]
+            pair[1]["warp_over_jax"] = pair[1]["steps_per_s"] / pair[0]["steps_per_s"]
+            training.extend(pair)
+            print(table(pair, list(pair[1])), flush=True)
+            path = save()
         for batch in args.batch:
             # The library's Warp buffers (sized for warp_max_worlds) and buffers sized for
             # the batch alone: what the library's default costs against the least it could.
@@ -267,12 +278,6 @@ def main() -> None:
                 run["warp_over_jax"] = run["steps_per_s"] / runs[0]["steps_per_s"]
             rates.extend(runs)
             print(table(runs, list(runs[1])), flush=True)
-            path = save()
-        for members in args.train_members:
-            pair = [training_rate(name, impl, members, args) for impl in IMPLS]
-            pair[1]["warp_over_jax"] = pair[1]["steps_per_s"] / pair[0]["steps_per_s"]
-            training.extend(pair)
-            print(table(pair, list(pair[1])), flush=True)
             path = save()
     print(f"wrote {path}")
 
