@@ -362,8 +362,11 @@ def _axis_spec(name: str, values: list) -> str:
 def _add_run_flags(p: argparse.ArgumentParser, sweep: bool, defaults=None) -> None:
     add_config_flags(p, defaults)
     g = p.add_argument_group("running")
-    g.add_argument("--quiet", action="store_true", help="no progress output")
-    g.add_argument("--bar", action="store_true", help="a tqdm progress bar instead of the table")
+    shown = g.add_mutually_exclusive_group()  # argparse refuses both: "not allowed with"
+    shown.add_argument("--quiet", action="store_true", help="no progress output")
+    shown.add_argument(
+        "--bar", action="store_true", help="a tqdm progress bar instead of the table"
+    )
     g.add_argument(
         "--chunk-updates",
         type=int,

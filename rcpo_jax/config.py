@@ -647,8 +647,8 @@ def foreign_defaults_note(config: Config) -> str | None:
     fields = ", ".join(f"{name}={value!r} (preset: {wanted!r})" for name, _, value, wanted in found)
     return (
         f"env: {config.env} runs with fields left at {where}, not this env's preset "
-        f"{preset!r}: {fields}; start from Config.preset({preset!r}, ...) or pass these "
-        "fields by name"
+        f"{preset!r}: {fields}; start from Config.preset({preset!r}, ...) (on the command "
+        f"line: --preset {preset}) or pass these fields by name"
     )
 
 
@@ -776,8 +776,9 @@ def _validate(config: Config) -> None:
         )
     if config.total_timesteps < config.batch_size:
         raise ValueError(
-            f"total_timesteps: must be at least num_envs * num_steps = {config.batch_size} "
-            f"(got {config.total_timesteps})"
+            f"total_timesteps: must be at least one rollout, num_envs * num_steps = "
+            f"{config.num_envs} * {config.num_steps} = {config.batch_size} (got "
+            f"{config.total_timesteps}; a larger value is rounded up to whole rollouts)"
         )
     if config.mjx_impl != "jax" and "impl" not in getattr(
         env_class(config.env), "__dataclass_fields__", {}

@@ -103,6 +103,8 @@ def load_run(path: str, *, params: bool = True) -> Result:
     state of its newest checkpoint, so that `evaluate`, `save` and `member` work on a run
     that was interrupted (`result.state.update` says after how many updates; the log can
     be up to one chunk ahead of it). A run with no checkpoint yet has `params == {}`."""
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"run_dir: {path} does not exist")
     if not os.path.exists(os.path.join(path, rundir.CONFIG_FILE)):
         raise FileNotFoundError(
             f"run_dir: {path} holds no {rundir.CONFIG_FILE} (not a run directory)"

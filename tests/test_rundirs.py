@@ -318,7 +318,7 @@ def bad_inputs(r):
         (["train", "--activation", "swish"], 2, "activation: must be one of"),
         (["train", "--hidden-sizes", "0"], 2, "hidden_sizes: must be"),
         (["train", "--lagrange-lr", "-1"], 2, "lagrange_lr: must be"),
-        (["train", "--total-timesteps", "10"], 2, "total_timesteps: must be at least"),
+        (["train", "--total-timesteps", "10"], 2, "at least one rollout, num_envs * num_steps"),
         (["train", "--constraint-estimate", "max"], 2, "constraint_estimate: must be one of"),
         (["train", "--seed", "-1"], 2, "seed: must be an integer"),
         (["train", "--preset", "nope"], 2, "--preset: invalid choice"),
@@ -378,7 +378,12 @@ def bad_inputs(r):
         (["eval"], 2, "--policy/--run-dir: give exactly one"),
         (["eval", "--run-dir", sweep], 2, "member: "),
         (["eval", "--run-dir", run, "--member", "1"], 2, "member: "),
-        (["plot", "--run-dir", str(r / "nothing"), "--out", str(r / "p.png")], 2, "run_dir: "),
+        (
+            ["plot", "--run-dir", str(r / "nothing"), "--out", str(r / "p.png")],
+            2,
+            "nothing does not exist",  # as eval says it, not "holds no config.json"
+        ),
+        ([*t, "--quiet", "--bar"], 2, "--bar: not allowed with argument --quiet"),
         (["plot", "--run-dir", run, "--out", str(r / "taken.json")], 2, "--out: "),
         (["render", "--run-dir", run, "--out", str(r / "taken.json")], 2, "--out: "),
     ]
@@ -521,6 +526,7 @@ def test_the_same_bad_inputs_raise_typed_exceptions_through_the_api(runs):
         (lambda: rcpo_jax.train(tiny, eval_every=1, eval_episodes=0), ValueError, "eval_episodes"),
         (lambda: rcpo_jax.train(tiny, run_dir=str(runs / "run")), FileExistsError, "already"),
         (lambda: rcpo_jax.train(tiny, run_dir=str(runs / "notarun")), FileExistsError, "not a run"),
+        (lambda: rcpo_jax.load_run(str(runs / "nothing")), FileNotFoundError, "does not exist"),
         (
             lambda: rcpo_jax.train(tiny, run_dir=str(runs / "afile" / "x")),
             NotADirectoryError,
