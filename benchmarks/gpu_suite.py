@@ -21,9 +21,8 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
      `lambda_profile --preset halfcheetah-fast`, fixed lambdas 0.1 to 0.3 in steps of 0.02,
      RCPO at lr 0.02 and 0.1 and PID (K_i 0.02, K_p 0.2) in the same program, PPO-Lag at lr
      0.02 as a second one; 3 seeds, 1M steps each: 42 + 3 members, both cost measures);
-  5. profile_pid: the fine profile's lambdas with PID gains of a larger integral term
-     (K_i 0.05 and 0.1 at K_p 3, K_i 0.05 at K_p 1: on the CPU K_i 0.05 K_p 3 ended nearest
-     the front), 3 seeds; profile: the coarse profile (lambdas 0 to 10, RCPO at lr 0.02, 3
+  5. profile_pid: the fine profile's lambdas with PID gains about the best so far (K_i
+     0.05 K_p 1): K_i 0.03 K_p 1, K_i 0.05 K_p 1 K_d 1, K_i 0.05 K_p 0.5, 3 seeds; profile: the coarse profile (lambdas 0 to 10, RCPO at lr 0.02, 3
      seeds, 1M steps);
   6. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left);
   7. velocity_focops, velocity_cup, velocity_cpo, velocity_trpolag, velocity_pcpo,
@@ -126,12 +125,13 @@ SECTIONS = {
         f"lambda_profile {TOY} --lambdas 0.1 0.3 {FINE_RULES}",
         240, 0.6,
     ),
-    # Issue 26's next measurement: a larger integral gain beside the 3-seed best so far (K_p
-    # 3, NOTES 61; on the CPU, 1 seed, K_i 0.05 K_p 3 ended nearest the front, NOTES 62) on
-    # the fine grid, 3 seeds, 1M steps.
+    # Issue 26's next measurement, about the 3-seed best so far (K_i 0.05 K_p 1: 95.5% of
+    # the front on an H100, NOTES 66; K_i 0.1 came nearer the limit but off the front): a
+    # smaller K_i, a derivative term against the overshoot, a smaller K_p, on the fine grid,
+    # 3 seeds, 1M steps (130 s of wall on an H100 for the last gains, 2026-12-22).
     "profile_pid": (
         f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS}"
-        " --pid 0.05 3 0 --pid 0.1 3 0 --pid 0.05 1 0",
+        " --pid 0.03 1 0 --pid 0.05 1 1 --pid 0.05 0.5 0",
         None, 240, 0.6,
     ),
     "profile": (
