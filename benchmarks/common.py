@@ -110,6 +110,15 @@ def write(name: str, payload: dict[str, Any], out_dir: str | None = None) -> str
     return path
 
 
+def rewrite(name: str, payload: dict[str, Any], out_dir: str | None, previous: str | None) -> str:
+    """`write`, replacing `previous` (this run's earlier write, whose results the new one
+    holds), for scripts that write after every measurement so that a run cut short keeps
+    what it finished."""
+    if previous:
+        os.remove(previous)
+    return write(name, payload, out_dir)
+
+
 def sweep_rate(config: Any, members: int, updates: int, repeats: int) -> dict[str, Any]:
     """Training steps/s (all members together) of an M-member `rcpo_jax.sweep`.
 

@@ -22,8 +22,8 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
      RCPO at lr 0.02 and 0.1 and PID (K_i 0.02, K_p 0.2) in the same program, PPO-Lag at lr
      0.02 as a second one; 3 seeds, 1M steps each: 42 + 3 members, both cost measures);
   5. profile_pid: the fine profile's lambdas with PID gains about the best so far (K_i
-     0.05 K_p 1): K_i 0.03 K_p 1, K_i 0.05 K_p 1 K_d 1, K_i 0.05 K_p 0.5, 3 seeds; profile: the coarse profile (lambdas 0 to 10, RCPO at lr 0.02, 3
-     seeds, 1M steps);
+     0.05 K_p 1): K_i 0.03 K_p 1, K_i 0.05 K_p 1 K_d 1, K_i 0.05 K_p 0.5, 3 seeds;
+     profile: the coarse profile (lambdas 0 to 10, RCPO at lr 0.02, 3 seeds, 1M steps);
   6. learning_fast: plain PPO `halfcheetah-fast`, 3 seeds, 5M steps (only if time is left);
   7. velocity_focops, velocity_cup, velocity_cpo, velocity_trpolag, velocity_pcpo,
      velocity_p3o, velocity_pposaute, velocity_cppopid: one ALGORITHMS row of the velocity

@@ -32,7 +32,6 @@ work, saying so. JSON to benchmarks/results/.
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 import jax
@@ -40,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import rcpo_jax
-from benchmarks.common import table, timed, write
+from benchmarks.common import rewrite, table, timed
 
 IMPLS = ("jax", "warp")
 # Issue 28's three: HalfCheetah (the headline env), Ant and Humanoid (contact-rich).
@@ -243,11 +242,7 @@ def main() -> None:
         )
     rates, checks, training, path = [], [], [], None
 
-    def save() -> str:
-        # After every measurement, so that a run cut short keeps what it finished; each
-        # write replaces this run's previous one (whose results are a subset of the new one).
-        if path:
-            os.remove(path)
+    def save() -> str:  # after every measurement (common.rewrite)
         payload = {
             "args": vars(args),
             "warp_lang": version,
@@ -255,7 +250,7 @@ def main() -> None:
             "parity": checks,
             "training": training,
         }
-        return write("mjx_warp", payload, args.out)
+        return rewrite("mjx_warp", payload, args.out, path)
 
     for name in args.envs:
         checks.extend(parity(name, args))

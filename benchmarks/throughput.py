@@ -37,14 +37,14 @@ from __future__ import annotations
 
 import argparse
 import functools
-import os
 import time
 
 import jax
 import jax.numpy as jnp
 
 import rcpo_jax
-from benchmarks.common import sweep_rate, table, timed, write
+from benchmarks.common import rewrite, sweep_rate, table, timed
+from rcpo_jax.presets import ENV_DEFAULTS
 
 
 def raw_env_sps(
@@ -91,11 +91,11 @@ def raw_env_sps(
     }
 
 
-def sizes_rows(env_name: str, base: rcpo_jax.Config, args, progress=None, before=()) -> list[dict]:
+def sizes_rows(env_name: str, base: rcpo_jax.Config, args, progress=None) -> list[dict]:
     """For each sweep size M of `--members`: raw MJX steps/s of `env_name` at M x envs (flat,
     and in the sweep's [M, envs] layout), and training steps/s of an M-member sweep of `base`.
-    `progress(rows)`, when given, gets the section's rows so far (`before` and these) after
-    each size, so that a run cut short keeps the sizes it finished."""
+    `progress(rows)`, when given, gets the rows so far after each size, so that a run cut
+    short keeps the sizes it finished."""
     rows = []
     for m in args.members:
         batch = m * base.num_envs
@@ -122,7 +122,7 @@ def sizes_rows(env_name: str, base: rcpo_jax.Config, args, progress=None, before
         )
         print(table(rows[-1:], list(rows[-1])), flush=True)
         if progress:
-            progress([*before, *rows])
+            progress(rows)
     one = rows[0]["train_sps"]
     for row in rows:
         row["scaling_vs_1_member"] = row["train_sps"] / one
@@ -145,8 +145,9 @@ def env_sizes_section(args, progress=None) -> list[dict]:
     second sweep size (2026-12-22)."""
     rows = []
     for name in args.velocity_names:
-        base = _sizes_config(name, args.envs_per_member)
-        rows += sizes_rows(name, base, args, progress, rows)
+        done = list(rows)  # the envs before this one, kept beside its sizes so far
+        step = progress and (lambda these, done=done: progress([*done, *these]))
+        rows += sizes_rows(name, _sizes_config(name, args.envs_per_member), args, step)
     return rows
 
 
@@ -213,12 +214,11 @@ BRAX_ENVS = {
 
 
 def _sizes_config(env_name: str, num_envs: int) -> rcpo_jax.Config:
-    """`halfcheetah-fast`'s learner sizes with `env_name` swapped in (a velocity env with its
-    limit), the config every env's rate is measured at."""
-    if env_name == "halfcheetah":
-        return rcpo_jax.Config.preset("halfcheetah-fast", num_envs=num_envs)
+    """`halfcheetah-fast`'s learner sizes with `env_name` and the limit of its own preset
+    swapped in, the config every env's rate is measured at."""
+    own = rcpo_jax.Config.preset(ENV_DEFAULTS[env_name])
     return rcpo_jax.Config.preset(
-        "halfcheetah-fast", env=env_name, cost_limit=0.025, num_envs=num_envs
+        "halfcheetah-fast", env=env_name, cost_limit=own.cost_limit, num_envs=num_envs
     )
 
 
@@ -429,14 +429,11 @@ def main() -> None:
     results, path = {}, None
 
     def save(partial: dict) -> None:
-        # After every section (and every sweep size of the sizes sections), so that a run cut
-        # short keeps what it finished; each write replaces this run's previous one (whose
-        # results are a subset of the new one's). `sections_done` names the finished ones.
+        # After every section and every sweep size of the sizes sections (common.rewrite);
+        # `sections_done` names the finished ones.
         nonlocal path
-        if path:
-            os.remove(path)
         payload = {"args": vars(args), "sections_done": list(results), "results": partial}
-        path = write("throughput", payload, args.out)
+        path = rewrite("throughput", payload, args.out, path)
 
     for name in args.sections:
         results[name] = SECTIONS[name](args, lambda rows, n=name: save({**results, n: rows}))

@@ -24,14 +24,13 @@ after 25, 50 and all substeps. Where the float32 gap comes from (docs/velocity-s
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from benchmarks.common import table, write
+from benchmarks.common import rewrite, table, write
 from rcpo_jax import envs, reference
 
 HORIZONS = (1, 5, 10)
@@ -207,10 +206,8 @@ def main() -> None:
         for it, ls in settings(name):
             rows.append(gaps(name, it, ls, args.steps))
             print(table(rows[-1:], list(rows[-1])), flush=True)
-            if path:  # after every row, so that a run cut short keeps what it measured
-                os.remove(path)
             payload = {"steps": args.steps, "mujoco_c_rows": c_rows, "rows": rows}
-            path = write("velocity_parity", payload, args.out)
+            path = rewrite("velocity_parity", payload, args.out, path)  # after every row
     cols = ["env", "iterations", "ls_iterations", "one_step_obs_gap", "one_step_reward_gap"]
     cols += ["open_loop_obs_gap_10", "open_loop_steps", "compile_s"]
     print(table(rows, cols))

@@ -36,7 +36,7 @@ import time
 import numpy as np
 
 import rcpo_jax
-from benchmarks.common import mean_std, preset_config, table, write
+from benchmarks.common import mean_std, preset_config, rewrite, table
 from rcpo_jax.config import group_by_program
 from rcpo_jax.reference import reference_spec
 
@@ -466,6 +466,7 @@ def results(args, config, table_rows, members, timings) -> tuple[list[dict], dic
         "members": members,
         "rows": summary,
         "timing": timings,
+        "sweeps_done": [t["sweep"] for t in timings],
         "omnisafe_table2": {
             k: dict(zip(("reward", "reward_std", "cost", "cost_std"), v, strict=True))
             for k, v in omnisafe(config.env).items()
@@ -563,13 +564,10 @@ def main() -> None:
                 }
             )
 
-        # After every sweep, replacing this run's previous JSON (a subset of this one), so
-        # that a run cut short (a GPU call's budget, a CPU session's end) keeps its rows.
-        if path:
-            os.remove(path)
+        # After every sweep, so that a run cut short (a GPU call's budget, a CPU session's
+        # end) keeps its finished rows.
         summary, payload = results(args, config, table_rows, members, timings)
-        payload["sweeps_done"] = [t["sweep"] for t in timings]
-        path = write("velocity_table", payload, args.out)
+        path = rewrite("velocity_table", payload, args.out, path)
     cols = ["row", "seeds", "mjx_return", "mjx_return_std", "mjx_cost", "mjx_cost_std"]
     cols += ["mujoco_return", "mujoco_return_std", "mujoco_cost", "mujoco_cost_std", "lambda"]
     print(table(summary, cols))
