@@ -163,14 +163,21 @@ SECTIONS = {
     # one env per call (HalfCheetah's is the throughput section's). Three programs per size
     # (raw flat, raw in the sweep's layout, training): on a fresh H100 Hopper's 1, 8 and 32
     # took about 400 s of a 407 s call, compiles 21 to 39 s each (2026-12-22), so ask for one
-    # env alone with the whole budget; a cut call keeps the sizes it finished.
+    # env alone with the whole budget; a cut call keeps the sizes it finished. Raw MJX in the
+    # sweep's layout only (the flat one is the throughput section's, for HalfCheetah): one
+    # compile fewer per size. rates_hopper_128: the size that call did not reach.
     **{
         f"rates_{env.split('_')[0]}": (
-            f"throughput --sections env_sizes --velocity-names {env}", None, 300, 1.0
+            f"throughput --sections env_sizes --raw-layout sweep --velocity-names {env}",
+            None, 300, 1.0,
         )
         for env in ("hopper_velocity", "walker2d_velocity", "swimmer_velocity",
                     "ant_velocity", "humanoid_velocity")
     },
+    "rates_hopper_128": (
+        "throughput --sections env_sizes --raw-layout sweep --velocity-names hopper_velocity"
+        " --members 128", None, 150, 1.0,
+    ),
     # Issue 28: Brax PPO on Brax's env of the same name beside this library's single run and
     # sweep of 8 x 256 at the same total batch (halfcheetah's is the throughput section's).
     **{

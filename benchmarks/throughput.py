@@ -94,15 +94,21 @@ def raw_env_sps(
 def sizes_rows(env_name: str, base: rcpo_jax.Config, args, progress=None) -> list[dict]:
     """For each sweep size M of `--members`: raw MJX steps/s of `env_name` at M x envs (flat,
     and in the sweep's [M, envs] layout), and training steps/s of an M-member sweep of `base`.
-    `progress(rows)`, when given, gets the rows so far after each size, so that a run cut
-    short keeps the sizes it finished."""
+    With `--raw-layout sweep` the flat program is not made (its fields are None: one compile
+    fewer per size, where device time is short). `progress(rows)`, when given, gets the rows
+    so far after each size, so that a run cut short keeps the sizes it finished."""
     rows = []
     for m in args.members:
         batch = m * base.num_envs
         steps = base.num_steps * args.updates
-        raw = raw_env_sps(env_name, batch, steps, args.repeats)
-        # The same envs in the sweep's layout ([m, envs] by two vmaps, as training steps them).
-        nested = raw if m == 1 else raw_env_sps(env_name, base.num_envs, steps, args.repeats, m)
+        # The envs in the sweep's layout ([m, envs] by two vmaps, as training steps them).
+        nested = raw_env_sps(env_name, base.num_envs, steps, args.repeats, m)
+        if m == 1:
+            raw = nested  # one member's layout is the flat one
+        elif args.raw_layout == "both":
+            raw = raw_env_sps(env_name, batch, steps, args.repeats)
+        else:
+            raw = dict.fromkeys(("steps_per_s", "ms_per_step", "compile_s"))
         ours = sweep_rate(base, m, args.updates, args.repeats)
         rows.append(
             {
@@ -113,19 +119,20 @@ def sizes_rows(env_name: str, base: rcpo_jax.Config, args, progress=None) -> lis
                 "raw_mjx_sps": raw["steps_per_s"],
                 "raw_ms_per_step": raw["ms_per_step"],
                 "raw_compile_s": raw["compile_s"],
+                "raw_sweep_shape_compile_s": nested["compile_s"],
                 "raw_mjx_sweep_shape_sps": nested["steps_per_s"],
                 "train_sps": ours["steps_per_s"],
                 "train_compile_s": ours["compile_s"],
-                "train_over_raw": ours["steps_per_s"] / raw["steps_per_s"],
+                "train_over_raw": raw["steps_per_s"] and ours["steps_per_s"] / raw["steps_per_s"],
                 "train_over_raw_sweep_shape": ours["steps_per_s"] / nested["steps_per_s"],
             }
         )
         print(table(rows[-1:], list(rows[-1])), flush=True)
         if progress:
             progress(rows)
-    one = rows[0]["train_sps"]
+    one = rows[0]["train_sps"] if rows[0]["members"] == 1 else None
     for row in rows:
-        row["scaling_vs_1_member"] = row["train_sps"] / one
+        row["scaling_vs_1_member"] = one and row["train_sps"] / one
     return rows
 
 
@@ -408,6 +415,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--sections", nargs="+", default=DEFAULT_SECTIONS, choices=list(SECTIONS))
     p.add_argument("--members", type=int, nargs="+", default=[1, 8, 32, 128])
     p.add_argument("--envs-per-member", type=int, default=256)
+    p.add_argument(
+        "--raw-layout", choices=("both", "sweep"), default="both",
+        help="the sizes sections' raw MJX: flat and in the sweep's layout, or the latter only",
+    )  # fmt: skip
     p.add_argument("--updates", type=int, default=4, help="updates per timed chunk")
     p.add_argument("--cartpole-updates", type=int, default=50)
     p.add_argument("--cartpole-members", type=int, nargs="+", default=[1, 8])
