@@ -1,7 +1,16 @@
 """CRAX's PPO-Lag or PPO-PID on its velocity-constrained HalfCheetah, beside the velocity table.
 
     /tmp/venv-crax/bin/python -m benchmarks.crax_velocity [--seeds 3] [--steps 1000000]
-        [--algo ppo_lag|ppo_pid] [--eval-episodes 10] [--out DIR]
+        [--algo ppo_lag|ppo_pid] [--eval-episodes 10] [--beside [PYTHON]] [--out DIR]
+    python3 -m benchmarks.crax_velocity --site /tmp/site-crax --beside ...   # the GPU suite's
+
+`--site DIR` runs the script again with DIR (CRAX's wheels unpacked there, `pip install
+--target`) first on its path instead of the caller's PYTHONPATH: on the GPU machine, which
+has one Python, CRAX's mujoco 3.11 and rcpo_jax's mujoco 4 live in two site folders.
+`--beside [PYTHON]` then times this library's PPO-Lag on the table's HalfCheetah at the
+matched sizes (`throughput --sections ppo_lag_velocity`) in a subprocess of PYTHON (default:
+this interpreter with the caller's own PYTHONPATH), on the same device, and writes both rates
+and their ratio into the JSON (issue 28: the closest peer on the same card).
 
 Runs in CRAX's own virtual environment (`crax-bench` 0.1.0 from PyPI, with its jax and MJX),
 never in rcpo_jax's: it imports no rcpo_jax module, only `benchmarks.common` (jax and the
@@ -101,8 +110,14 @@ from __future__ import annotations
 
 import argparse
 import functools
+import glob
 import importlib
 import importlib.metadata
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import jax
@@ -326,7 +341,43 @@ def evaluate(make_policy, params, episodes: int, seed: int) -> dict:
     return result
 
 
-def main() -> None:
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# The caller's PYTHONPATH, kept across `--site`'s re-execution for `--beside`'s subprocess.
+CALLER_PATH = "RCPO_JAX_CRAX_CALLER_PYTHONPATH"
+
+
+def run_in_site(site: str) -> None:
+    """Execute this script again with `site` (CRAX's packages) first on the path; returns
+    only in the re-executed process."""
+    if os.environ.get("RCPO_JAX_CRAX_SITE") == site:
+        return
+    if not os.path.isdir(os.path.join(site, "crax")):
+        raise SystemExit(f"--site: {site} has no crax package (pip install --target {site} ...)")
+    env = dict(os.environ, RCPO_JAX_CRAX_SITE=site, PYTHONPATH=f"{site}:{ROOT}")
+    env[CALLER_PATH] = os.environ.get("PYTHONPATH", "")
+    sys.stdout.flush()
+    os.execve(sys.executable, [sys.executable, "-m", "benchmarks.crax_velocity", *sys.argv[1:]],
+              env)  # fmt: skip
+
+
+def beside(python: str, updates: int, repeats: int) -> dict:
+    """This library's PPO-Lag at the matched sizes, in `python` with the caller's path."""
+    env = dict(os.environ)
+    env.pop("RCPO_JAX_CRAX_SITE", None)
+    env["PYTHONPATH"] = os.environ.get(CALLER_PATH, os.environ.get("PYTHONPATH", ""))
+    with tempfile.TemporaryDirectory() as out:
+        command = [python, "-m", "benchmarks.throughput", "--sections", "ppo_lag_velocity",
+                   "--updates", str(updates), "--repeats", str(repeats), "--out", out]  # fmt: skip
+        print("beside:", " ".join(command), flush=True)
+        subprocess.run(command, cwd=ROOT, env=env, check=True)
+        (path,) = glob.glob(os.path.join(out, "throughput-*.json"))
+        with open(path) as f:
+            data = json.load(f)
+    return {"device": data["device"], "versions": data["versions"],
+            **data["results"]["ppo_lag_velocity"][0]}  # fmt: skip
+
+
+def parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", choices=("ppo_lag", "ppo_pid"), default="ppo_lag")
     parser.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1, one after another")
@@ -345,10 +396,25 @@ def main() -> None:
                         help="CRAX's reward_scaling, on top of the env's fixed 0.01")  # fmt: skip
     parser.add_argument("--crax-networks", action="store_true",
                         help="CRAX's networks (policy 32x4, critics 256x5, swish)")  # fmt: skip
+    parser.add_argument("--site", default=None, help="run in this folder of CRAX's packages")
+    parser.add_argument(
+        "--beside", nargs="?", const=sys.executable, default=None, metavar="PYTHON",
+        help="then time rcpo_jax's PPO-Lag at the same sizes in PYTHON "
+        "(default: this interpreter, with the caller's PYTHONPATH)",
+    )  # fmt: skip
+    parser.add_argument("--beside-updates", type=int, default=20,
+                        help="--beside: updates per timed chunk (4,096 steps each)")  # fmt: skip
     parser.add_argument("--out", default=None, help="JSON directory (default benchmarks/results)")
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> None:
+    p = parser()
+    args = p.parse_args()
     if args.steps < NUM_ENVS * UNROLL * 2:
-        parser.error(f"--steps: at least {NUM_ENVS * UNROLL * 2} (two updates, for the timing)")
+        p.error(f"--steps: at least {NUM_ENVS * UNROLL * 2} (two updates, for the timing)")
+    if args.site:
+        run_in_site(os.path.abspath(args.site))
 
     kwargs = train_kwargs(args)
     crax_version = importlib.metadata.version("crax-bench")
@@ -409,6 +475,22 @@ def main() -> None:
         "summary": row,
         "timing": timings,
     }
+    if args.beside:
+        ours = beside(args.beside, args.beside_updates, repeats=3)
+        crax_to_1e7 = row["first_callback_s"] + 1e7 / row["steps_per_s"]
+        payload["beside"] = {
+            "rcpo_jax_ppo_lag": ours,
+            "same_device": ours["device"]["device_kind"] == jax.devices()[0].device_kind,
+            "crax_steps_per_s": row["steps_per_s"],
+            "crax_time_to_1e7_s_est": crax_to_1e7,
+            "rcpo_jax_over_crax_steps_per_s": ours["steps_per_s"] / row["steps_per_s"],
+            "crax_over_rcpo_jax_time_to_1e7": crax_to_1e7 / ours["time_to_1e7_s"],
+            "note": "CRAX: first callback (setup, compile, first rollout) + 1e7 / its rate "
+            "between callbacks, which include a host callback every update; rcpo_jax: its AOT "
+            "compile + 1e7 / its chunked rate (sweep_rate, a chunk of --beside-updates)",
+        }
+        print(table([payload["beside"] | {"rcpo_jax_ppo_lag": ours["steps_per_s"]}],
+                    [k for k in payload["beside"] if k not in ("note",)]))  # fmt: skip
     path = write("crax_velocity", payload, args.out)
     print(table([row], list(row)))
     print(table(timings, list(timings[0])))

@@ -31,11 +31,14 @@ the JSON of those before it; each writes its own JSON into `--out` as it finishe
   8. rates_hopper, rates_walker2d, rates_swimmer, rates_ant, rates_humanoid: each velocity
      env's raw MJX and training rates at 1/8/32/128 members (`throughput --sections
      env_sizes`, at halfcheetah-fast's learner sizes), one env per call, its JSON written
-     after each size;
+     after each size; rates_hopper_128: Hopper's 128-member size alone;
   9. brax_hopper, brax_walker2d, brax_ant, brax_humanoid: Brax PPO on Brax's env of that
      name beside this library's single run and 8-member sweep at the same 2,048 envs
      (`throughput --sections brax --brax-env`), one env per call;
-  10. warp_halfcheetah, warp_ant, warp_humanoid: MJX's Warp implementation against its JAX
+  10. crax: CRAX's PPO-Lag on its velocity HalfCheetah beside this library's PPO-Lag at the
+     matched sizes (`crax_velocity --site /tmp/site-crax --beside`), CRAX's wheels installed
+     into that folder first;
+  11. warp_halfcheetah, warp_ant, warp_humanoid: MJX's Warp implementation against its JAX
      one (`mjx_warp`: raw stepping, parity with MuJoCo C, training with mjx_impl "jax" and
      "warp"), one env per call; warp-lang must be installed first
      (`scripts/warp-parts.sh` says how it travels).
@@ -192,6 +195,14 @@ SECTIONS = {
     # 1 and 8 members (its raw part alone at 4096 ran past 240 s on an H200, 2026-12-22).
     # Needs warp-lang on the machine (not on its image, 2026-12-21: scripts/warp-parts.sh
     # carries it in parts).
+    # Issue 28: CRAX's PPO-Lag on its velocity HalfCheetah (MJX) beside this library's PPO-Lag
+    # at the matched sizes, one card, one call: steps/s, compile, time to 1e7 steps. CRAX's
+    # packages (crax-bench 0.1.0, its mujoco and mujoco-mjx 3.11) in a site folder of their
+    # own, beside the one of rcpo_jax's wheels: carry them as wheels and `pip install
+    # --target /tmp/site-crax` first (NOTES, GPU twenty-first session, has the command).
+    "crax": (
+        "crax_velocity --site /tmp/site-crax --seeds 1 --steps 2007040 --beside", None, 240, 1.0
+    ),
     "warp_halfcheetah": ("mjx_warp --envs halfcheetah", None, 240, 1.0),
     "warp_ant": ("mjx_warp --envs ant_velocity", None, 300, 1.0),
     "warp_humanoid": ("mjx_warp --envs humanoid_velocity --batch 256", None, 300, 1.0),

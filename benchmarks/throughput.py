@@ -340,6 +340,29 @@ def peer_rate(peer_ppo, members: int, updates: int, repeats: int, extras=()) -> 
             "compile_s": compile_s}  # fmt: skip
 
 
+def ppo_lag_velocity_section(args, progress=None) -> list[dict]:
+    """This library's PPO-Lag on the velocity table's HalfCheetah, one run, at the sizes
+    `crax_velocity` matches CRAX to (`halfcheetah-velocity-fast`: 256 envs x 16 steps, 10
+    epochs of 8 minibatches, lagrange_lr 0.005): steps/s, compile, and the time to 1e7 steps
+    they make (compile + 1e7 / rate). `crax_velocity --beside` runs it after CRAX's run, in
+    this library's environment, for the ratio on one card (issue 28)."""
+    from benchmarks.velocity_table import rows  # the table's own PPO-Lag row
+
+    row = rows(lagrange_lr=0.005, pid_kp=0.0)["PPO-Lag"]
+    config = rcpo_jax.Config.preset("halfcheetah-velocity-fast").replace(**row)
+    ours = sweep_rate(config, 1, args.updates, args.repeats)
+    return [
+        {
+            "what": "rcpo_jax PPO-Lag, halfcheetah_velocity, 1 run",
+            "num_envs": config.num_envs,
+            "num_steps": config.num_steps,
+            "steps_per_s": ours["steps_per_s"],
+            "compile_s": ours["compile_s"],
+            "time_to_1e7_s": ours["compile_s"] + 1e7 / ours["steps_per_s"],
+        }
+    ]
+
+
 def cartpole_section(args, progress=None) -> list[dict]:
     """rcpo_jax's CartPole sweeps, and the PureJaxRL-style peer beside them (gymnax's env)."""
     peer_ppo = _peer()
@@ -406,6 +429,7 @@ SECTIONS = {
     "velocity": velocity_section,
     "env_sizes": env_sizes_section,
     "cartpole_extras": cartpole_extras_section,
+    "ppo_lag_velocity": ppo_lag_velocity_section,
 }
 DEFAULT_SECTIONS = ["cartpole", "halfcheetah", "brax"]
 

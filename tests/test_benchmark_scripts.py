@@ -382,12 +382,14 @@ def test_throughput_sections_are_named_functions():
     from benchmarks import throughput
 
     assert list(throughput.SECTIONS) == [
-        "cartpole", "halfcheetah", "brax", "velocity", "env_sizes", "cartpole_extras"
+        "cartpole", "halfcheetah", "brax", "velocity", "env_sizes", "cartpole_extras",
+        "ppo_lag_velocity",
     ]  # fmt: skip
-    # velocity, env_sizes and cartpole_extras: asked for
+    # velocity, env_sizes, cartpole_extras and ppo_lag_velocity: asked for
     assert throughput.DEFAULT_SECTIONS == ["cartpole", "halfcheetah", "brax"]
     args = throughput.parser().parse_args(["--sections", "cartpole", "--cartpole-members", "1"])
     assert args.sections == ["cartpole"] and args.cartpole_members == [1]
+    assert args.raw_layout == "both"  # the rates sections ask for "sweep"
     with pytest.raises(SystemExit):
         throughput.parser().parse_args(["--sections", "nope"])
     # Every env the brax section may time is this library's, and Brax's has one of that name
@@ -493,3 +495,17 @@ def test_mjx_warp_says_what_it_needs_before_any_work(monkeypatch, capsys):
     ctrls = mjx_warp._controls(env, 3, 5, 1)
     low, high = env.mj_model.actuator_ctrlrange.T
     assert ctrls.shape == (3, 5, env.action_size) and (ctrls >= low).all() and (ctrls <= high).all()
+
+
+def test_crax_velocity_refuses_a_site_without_crax_before_any_work(monkeypatch, tmp_path):
+    """`--site` names the folder CRAX's wheels were installed into; one without CRAX stops
+    at once saying so (nothing imported from it, no device time spent on the GPU)."""
+    from benchmarks import crax_velocity
+
+    monkeypatch.delenv("RCPO_JAX_CRAX_SITE", raising=False)
+    monkeypatch.setattr(sys, "argv", ["crax_velocity", "--site", str(tmp_path), "--beside"])
+    with pytest.raises(SystemExit, match=r"--site: .* has no crax package"):
+        crax_velocity.main()
+    monkeypatch.setattr(sys, "argv", ["crax_velocity", "--steps", "4096"])
+    with pytest.raises(SystemExit):  # argparse's error: two updates at least
+        crax_velocity.main()
