@@ -23,7 +23,7 @@ from rcpo_jax.lagrange import POLICIES as CONSTRAINT_POLICIES
 
 ACTIVATIONS = ("tanh", "relu", "gelu", "silu", "elu")
 # MJX's implementations of the MuJoCo envs (rcpo_jax.envs.locomotion.IMPLS).
-MJX_IMPLS = ("jax", "warp")
+MJX_IMPLS = ("auto", "jax", "warp")
 ADVANTAGES = ("penalized", "cost_critic")
 # The policy update rule (rcpo_jax.updates dispatches on it); the first-order constrained
 # rules read a cost critic's advantage, so they need advantage='cost_critic'.
@@ -280,10 +280,13 @@ class Config:
         POSITIVE_INT,
     )
     mjx_impl: str = _static(
-        "jax",
+        "auto",
         "how the MJX envs step MuJoCo: 'jax' = MJX's XLA implementation (any device); 'warp' "
         "= MuJoCo Warp through MJX (NVIDIA GPUs; needs warp-lang, the 'warp' extra; on a "
-        "CPU it runs, slowly); plain-JAX envs (CartPole) and adapted envs take only 'jax'",
+        "CPU it runs, slowly); 'auto' = 'warp' on a GPU where warp-lang is installed, else "
+        "'jax' (training measured 1.9 to 2.2x faster on Warp on an H100), decided when a run "
+        "starts and recorded in its Result's config; plain-JAX envs (CartPole) and adapted "
+        "envs step as 'jax' under 'auto' and refuse 'warp'",
         OneOf(MJX_IMPLS),
     )
     # Traced: plain numbers inside the compiled program, so a sweep over them compiles once.
@@ -749,6 +752,12 @@ def _check_per_constraint(config: Config, name: str, allowed: Interval) -> None:
             _fail(name, problem, value)
 
 
+def steps_mjx(env: str) -> bool:
+    """Whether the registered env steps MJX itself (it has an `impl`: HalfCheetah and the
+    velocity suite), so that `mjx_impl` chooses how."""
+    return "impl" in getattr(env_class(env), "__dataclass_fields__", {})
+
+
 def _validate(config: Config) -> None:
     """Each field against its declared `allowed`, then the checks across fields."""
     if Registered().problem(config.env):
@@ -780,9 +789,7 @@ def _validate(config: Config) -> None:
             f"{config.num_envs} * {config.num_steps} = {config.batch_size} (got "
             f"{config.total_timesteps}; a larger value is rounded up to whole rollouts)"
         )
-    if config.mjx_impl != "jax" and "impl" not in getattr(
-        env_class(config.env), "__dataclass_fields__", {}
-    ):
+    if config.mjx_impl == "warp" and not steps_mjx(config.env):
         raise ValueError(
             f"mjx_impl: {config.mjx_impl!r} is an implementation of MJX, and env {config.env!r} "
             "does not step MJX itself; it takes only 'jax' (MJX envs: halfcheetah and the "

@@ -23,13 +23,36 @@ ENV = "hopper_velocity"
 
 def test_bad_implementations_are_refused_by_name():
     with pytest.raises(
-        ValueError, match=r"mjx_impl: must be one of \('jax', 'warp'\) \(got 'cuda'\)"
+        ValueError, match=r"mjx_impl: must be one of \('auto', 'jax', 'warp'\) \(got 'cuda'\)"
     ):
         Config(env=ENV, mjx_impl="cuda")
     with pytest.raises(ValueError, match="mjx_impl: 'warp' is an implementation of MJX"):
         Config(env="cartpole", mjx_impl="warp")
     with pytest.raises(ValueError, match="impl: must be one of"):
         envs.make(ENV, impl="gpu")
+
+
+def test_auto_is_warp_on_a_gpu_with_warp_lang_and_jax_elsewhere(monkeypatch):
+    """The default, "auto", is decided when a run starts (acting.resolve) and recorded: Warp
+    where it was measured faster (a GPU, warp-lang installed, an env that steps MJX), MJX's
+    JAX implementation otherwise; an explicit choice is kept as given."""
+    from rcpo_jax import acting
+
+    hopper, cartpole = Config(env=ENV), Config(env="cartpole")
+    assert hopper.mjx_impl == cartpole.mjx_impl == "auto"
+    assert acting.resolve(cartpole).mjx_impl == "jax"  # this CPU
+    assert acting.resolve(hopper).mjx_impl == "jax"
+    monkeypatch.setattr(acting.jax, "default_backend", lambda: "gpu")
+    monkeypatch.setattr(acting.importlib.util, "find_spec", lambda name: object())
+    assert acting.resolve(hopper).mjx_impl == "warp"
+    assert acting.resolve(cartpole).mjx_impl == "jax"  # CartPole is plain JAX
+    assert acting.resolve(hopper.replace(mjx_impl="jax")).mjx_impl == "jax"
+    monkeypatch.setattr(acting.importlib.util, "find_spec", lambda name: None)
+    assert acting.resolve(hopper).mjx_impl == "jax"  # a GPU without warp-lang
+    monkeypatch.undo()
+    # What a run records: the implementation that trained it, not "auto".
+    tiny = Config(total_timesteps=64, num_envs=4, num_steps=16, num_minibatches=2)
+    assert rcpo_jax.train(tiny).config.mjx_impl == "jax"
 
 
 def _rollout(impl: str, worlds: int, steps: int):
