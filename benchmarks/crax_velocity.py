@@ -365,6 +365,10 @@ def beside(python: str, updates: int, repeats: int) -> dict:
     env = dict(os.environ)
     env.pop("RCPO_JAX_CRAX_SITE", None)
     env["PYTHONPATH"] = os.environ.get(CALLER_PATH, os.environ.get("PYTHONPATH", ""))
+    # This process keeps JAX's preallocated GPU memory (75%) while the child runs: the child
+    # takes what it needs from the rest (on an H100 it ran anyway, after out-of-memory
+    # retries in its log, 2026-12-22).
+    env["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
     with tempfile.TemporaryDirectory() as out:
         command = [python, "-m", "benchmarks.throughput", "--sections", "ppo_lag_velocity",
                    "--updates", str(updates), "--repeats", str(repeats), "--out", out]  # fmt: skip
