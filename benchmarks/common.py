@@ -225,7 +225,7 @@ def train_and_record(
     idx = np.unique(np.linspace(0, updates - 1, max_points).round().astype(int))
     payload = {
         "preset": preset,
-        "config": config.to_dict(),
+        "config": result.config.to_dict(),  # as it ran: mjx_impl "auto" decided
         "axes": result.axes,
         "eval_episodes": eval_episodes,
         "timing": timing,

@@ -59,7 +59,8 @@ def main() -> None:
         {"start": "first (empty cache)", **start(config, on)},
         {"start": "second (warm cache)", **start(config, on)},
     ]
-    payload = {"preset": args.preset, "set": args.set, "config": config.to_dict(), "rows": rows}
+    config = config.resolved().to_dict()  # mjx_impl "auto" as it compiled
+    payload = {"preset": args.preset, "set": args.set, "config": config, "rows": rows}
     path = write("compile_cache", payload, args.out)
     print(table(rows, ["start", "compile_s", "run_s", "process_s"]))
     print(f"wrote {path}")

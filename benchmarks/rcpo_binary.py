@@ -119,7 +119,7 @@ def main() -> None:
     cols += ["ev_last_fifth", "approx_kl_last_fifth", "grad_norm_last_fifth"]
     print(table(summary, cols))
     payload = {
-        "config": BASE.to_dict(),
+        "config": BASE.resolved().to_dict(),
         "updates": args.updates,
         "seeds": args.seeds,
         "rows": ROWS,

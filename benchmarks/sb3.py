@@ -148,7 +148,7 @@ def speed(args) -> tuple[dict, list[dict]]:
         # wall time of the seed's experiment for all of the row's members (1M steps each)
         row["hours_for_1M_each"] = 1e6 * row["members"] / row["steps_per_s"] / 3600
         row["vs_sb3"] = row["steps_per_s"] / sb3_sps
-    return {"sb3": sb3, "config": config.to_dict()}, rows
+    return {"sb3": sb3, "config": config.resolved().to_dict()}, rows
 
 
 def learning(args) -> tuple[dict, list[dict]]:

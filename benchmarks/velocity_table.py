@@ -458,7 +458,7 @@ def results(args, config, table_rows, members, timings) -> tuple[list[dict], dic
     ]
     payload = {
         "preset": args.preset,
-        "config": config.to_dict(),
+        "config": config.resolved().to_dict(),  # mjx_impl "auto" as the sweeps ran it
         "steps_per_member": config.num_updates * config.batch_size,
         "seeds": args.seeds,
         "first_seed": args.first_seed,

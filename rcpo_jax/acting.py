@@ -8,7 +8,6 @@ normalisation happens in `observe`, the policy's first step, and nowhere else.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 from collections.abc import Callable
 from typing import Any
 
@@ -18,30 +17,12 @@ from flax import struct
 
 from rcpo_jax import envs as envs_lib
 from rcpo_jax import networks, normalize
-from rcpo_jax.config import Config, steps_mjx
+from rcpo_jax.config import Config
 from rcpo_jax.envs import transforms
 from rcpo_jax.envs.base import Env, EpisodeStats, Timestep
 
 # policy(obs [B, obs], key) -> (action [B, ...], extras: dict of [B, ...] arrays)
 PolicyFn = Callable[[jax.Array, jax.Array], tuple[jax.Array, dict[str, jax.Array]]]
-
-
-def mjx_impl_here(config: Config) -> str:
-    """`config.mjx_impl` as it steps on this machine: "auto" is "warp" on a GPU where
-    warp-lang is installed, for an env that steps MJX (training 2.2x at one member and 1.9x
-    at eight on an H100, HalfCheetah, benchmarks/NOTES.md), and "jax" otherwise."""
-    if config.mjx_impl != "auto":
-        return config.mjx_impl
-    warp = importlib.util.find_spec("warp") is not None
-    return "warp" if warp and jax.default_backend() == "gpu" and steps_mjx(config.env) else "jax"
-
-
-def resolve(config: Config) -> Config:
-    """`config` with `mjx_impl` "auto" decided (`mjx_impl_here`): what `train` and `sweep`
-    run and record, so that a saved run says which implementation trained it."""
-    if config.mjx_impl != "auto":
-        return config
-    return config.replace(mjx_impl=mjx_impl_here(config))
 
 
 def make_env(config: Config, hp: Any = None, worlds: int | None = None) -> Env:
@@ -54,7 +35,7 @@ def make_env(config: Config, hp: Any = None, worlds: int | None = None) -> Env:
     buffer larger than the call needs costs time, on a CPU most).
     """
     env = envs_lib.make(config.env)
-    impl = mjx_impl_here(config)
+    impl = config.resolved().mjx_impl  # "auto" decided for this machine
     if impl != "jax":
         sizes = {} if worlds is None else {"warp_max_worlds": int(worlds)}
         env = dataclasses.replace(env, impl=impl, **sizes)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib.util
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -395,6 +396,18 @@ class Config:
         new = dataclasses.replace(self, **changes)  # through __init__: names checked there
         _set_origins(new, {**self._origins, **dict.fromkeys(changes, CHOSEN)})
         return new
+
+    def resolved(self) -> Config:
+        """This config as `train` and `sweep` run it on this machine, and record it:
+        `mjx_impl="auto"` decided, as "warp" on a GPU where warp-lang is installed, for an
+        env that steps MJX (training 2.2x at one member and 1.9x at eight on an H100,
+        HalfCheetah; docs/performance.md), and "jax" otherwise. Other configs are returned
+        as they are."""
+        if self.mjx_impl != "auto":
+            return self
+        warp = importlib.util.find_spec("warp") is not None
+        gpu = jax.default_backend() == "gpu"
+        return self.replace(mjx_impl="warp" if warp and gpu and steps_mjx(self.env) else "jax")
 
     @property
     def batch_size(self) -> int:

@@ -23,7 +23,7 @@ import numpy as np
 
 from rcpo_jax import jsonio, policy_io, presets, suggest
 from rcpo_jax import progress as progress_lib
-from rcpo_jax.acting import make_env, resolve
+from rcpo_jax.acting import make_env
 from rcpo_jax.compiling import compiled, enable_compilation_cache, member_sharding, state_shapes
 from rcpo_jax.config import (
     Config,
@@ -395,7 +395,7 @@ def train(
         DivergenceError: the run became non-finite (with `on_divergence="raise"`).
     """
     check_config(config, "train")
-    config = resolve(config)  # mjx_impl "auto" decided here, and recorded
+    config = config.resolved()  # mjx_impl "auto" decided here, and recorded
     options = RunOptions(
         chunk_updates, progress, on_chunk, run_dir, resume, checkpoint_every, tensorboard,
         on_divergence, eval_every, eval_episodes, devices,
@@ -455,7 +455,7 @@ def sweep(
             range (named), before anything is compiled; and `train`'s errors.
     """
     check_config(config, "sweep")
-    config = resolve(config)
+    config = config.resolved()
     options = RunOptions(
         chunk_updates, progress, on_chunk, run_dir, resume, checkpoint_every, tensorboard,
         on_divergence, eval_every, eval_episodes, devices,

@@ -33,22 +33,23 @@ def test_bad_implementations_are_refused_by_name():
 
 
 def test_auto_is_warp_on_a_gpu_with_warp_lang_and_jax_elsewhere(monkeypatch):
-    """The default, "auto", is decided when a run starts (acting.resolve) and recorded: Warp
+    """The default, "auto", is decided when a run starts (Config.resolved) and recorded: Warp
     where it was measured faster (a GPU, warp-lang installed, an env that steps MJX), MJX's
     JAX implementation otherwise; an explicit choice is kept as given."""
-    from rcpo_jax import acting
+    from rcpo_jax import config as config_module
 
     hopper, cartpole = Config(env=ENV), Config(env="cartpole")
     assert hopper.mjx_impl == cartpole.mjx_impl == "auto"
-    assert acting.resolve(cartpole).mjx_impl == "jax"  # this CPU
-    assert acting.resolve(hopper).mjx_impl == "jax"
-    monkeypatch.setattr(acting.jax, "default_backend", lambda: "gpu")
-    monkeypatch.setattr(acting.importlib.util, "find_spec", lambda name: object())
-    assert acting.resolve(hopper).mjx_impl == "warp"
-    assert acting.resolve(cartpole).mjx_impl == "jax"  # CartPole is plain JAX
-    assert acting.resolve(hopper.replace(mjx_impl="jax")).mjx_impl == "jax"
-    monkeypatch.setattr(acting.importlib.util, "find_spec", lambda name: None)
-    assert acting.resolve(hopper).mjx_impl == "jax"  # a GPU without warp-lang
+    assert cartpole.resolved().mjx_impl == "jax"  # this CPU
+    assert hopper.resolved().mjx_impl == "jax"
+    assert make_env(hopper).impl == "jax"
+    monkeypatch.setattr(config_module.jax, "default_backend", lambda: "gpu")
+    monkeypatch.setattr(config_module.importlib.util, "find_spec", lambda name: object())
+    assert hopper.resolved().mjx_impl == "warp"
+    assert cartpole.resolved().mjx_impl == "jax"  # CartPole is plain JAX
+    assert hopper.replace(mjx_impl="jax").resolved().mjx_impl == "jax"
+    monkeypatch.setattr(config_module.importlib.util, "find_spec", lambda name: None)
+    assert hopper.resolved().mjx_impl == "jax"  # a GPU without warp-lang
     monkeypatch.undo()
     # What a run records: the implementation that trained it, not "auto".
     tiny = Config(total_timesteps=64, num_envs=4, num_steps=16, num_minibatches=2)
