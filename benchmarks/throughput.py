@@ -434,6 +434,54 @@ SECTIONS = {
 DEFAULT_SECTIONS = ["cartpole", "halfcheetah", "brax"]
 
 
+def rates_figure(paths: list[str], png: str, overwrite: bool = False) -> str:
+    """Training and raw MJX steps/s against total envs, one line pair per env, from the
+    sizes sections (env_sizes, halfcheetah) of throughput JSONs of one card (issue 28: every
+    env's rate). Raw is MJX in the sweep's layout, as training steps it."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rcpo_jax.paths import prepare_new_path
+
+    by_env: dict[str, dict[int, dict]] = {}
+    cards = set()
+    for path in paths:
+        with open(path) as f:
+            data = json.load(f)
+        cards.add(data["device"]["device_kind"])
+        for section in ("env_sizes", "halfcheetah"):
+            for row in data["results"].get(section, []):
+                by_env.setdefault(row["env"], {})[row["total_envs"]] = row
+    if len(cards) != 1:
+        raise ValueError(f"the JSONs come from {len(cards)} devices ({sorted(cards)}): one only")
+    if not by_env:
+        raise ValueError("no env_sizes or halfcheetah rows in these JSONs")
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for i, (env, sizes) in enumerate(sorted(by_env.items())):
+        envs = sorted(sizes)
+        colour = plt.cm.tab10(i % 10)
+        ax.plot(envs, [sizes[n]["train_sps"] for n in envs], "o-", color=colour,
+                label=f"{env}, training")  # fmt: skip
+        ax.plot(envs, [sizes[n]["raw_mjx_sweep_shape_sps"] for n in envs], "x--",
+                color=colour, label=f"{env}, raw MJX")  # fmt: skip
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("total envs (members x 256)")
+    ax.set_ylabel("env steps per second")
+    ax.set_title(f"Every env's rate, {cards.pop()}", fontsize=10)
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    prepare_new_path("--figure", png, overwrite=overwrite)
+    fig.savefig(png, dpi=130)
+    plt.close(fig)
+    return png
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sections", nargs="+", default=DEFAULT_SECTIONS, choices=list(SECTIONS))
@@ -456,11 +504,25 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--velocity-envs", type=int, default=32)
     p.add_argument("--velocity-steps", type=int, default=64)
     p.add_argument("--out", default=None)
+    p.add_argument(
+        "--figure", default=None, metavar="PNG",
+        help="draw every env's rate from the --from JSONs (one card) and exit",
+    )  # fmt: skip
+    p.add_argument("--from", dest="sources", nargs="+", default=None, metavar="JSON")
+    p.add_argument("--overwrite", action="store_true", help="--figure may replace its file")
     return p
 
 
 def main() -> None:
     args = parser().parse_args()
+    if bool(args.figure) != bool(args.sources):
+        raise SystemExit("--figure and --from: give both (the PNG and the JSONs it draws)")
+    if args.figure:
+        try:
+            print(f"wrote {rates_figure(args.sources, args.figure, args.overwrite)}")
+        except (OSError, ValueError, KeyError) as e:
+            raise SystemExit(f"--figure: {e}") from None
+        return
     results, path = {}, None
 
     def save(partial: dict) -> None:

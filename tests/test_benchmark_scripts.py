@@ -509,3 +509,26 @@ def test_crax_velocity_refuses_a_site_without_crax_before_any_work(monkeypatch, 
     monkeypatch.setattr(sys, "argv", ["crax_velocity", "--steps", "4096"])
     with pytest.raises(SystemExit):  # argparse's error: two updates at least
         crax_velocity.main()
+
+
+def test_throughput_draws_every_envs_rate_from_one_cards_jsons(tmp_path):
+    """`throughput --figure PNG --from JSON...`: a PNG of the sizes sections' rows; JSONs of
+    two cards are refused, and so is an existing PNG (nothing overwritten)."""
+    from benchmarks import throughput
+
+    def saved(name, card, env):
+        rows = [{"env": env, "total_envs": 256 * m, "train_sps": 1e3 * m,
+                 "raw_mjx_sweep_shape_sps": 1.1e3 * m} for m in (1, 8)]  # fmt: skip
+        path = tmp_path / name
+        data = {"device": {"device_kind": card}, "results": {"env_sizes": rows}}
+        path.write_text(json.dumps(data))
+        return str(path)
+
+    a, b = saved("a.json", "H100", "hopper_velocity"), saved("b.json", "H100", "walker2d_velocity")
+    png = str(tmp_path / "rates.png")
+    assert throughput.rates_figure([a, b], png) == png and os.path.getsize(png) > 0
+    with pytest.raises(FileExistsError):
+        throughput.rates_figure([a], png)
+    other = saved("c.json", "H200", "hopper_velocity")
+    with pytest.raises(ValueError, match="from 2 devices"):
+        throughput.rates_figure([a, other], str(tmp_path / "mixed.png"))
