@@ -176,6 +176,7 @@ def velocity_section(args, progress=None) -> list[dict]:
             num_envs=num_envs,
             num_steps=num_steps,
             num_minibatches=min(rcpo_jax.Config.preset(preset).num_minibatches, 8),
+            mjx_impl="jax",  # the raw loop's implementation (mjx_warp times Warp)
         )
         ours = sweep_rate(config, 1, args.updates, args.repeats)
         rows.append(
@@ -222,11 +223,14 @@ BRAX_ENVS = {
 
 def _sizes_config(env_name: str, num_envs: int) -> rcpo_jax.Config:
     """`halfcheetah-fast`'s learner sizes with `env_name` and the limit of its own preset
-    swapped in, the config every env's rate is measured at."""
+    swapped in, the config every env's rate is measured at. On MJX's JAX implementation,
+    the raw loop's and Brax's (the default "auto" is Warp on a GPU with warp-lang;
+    `mjx_warp` times the two implementations against each other)."""
     own = rcpo_jax.Config.preset(ENV_DEFAULTS[env_name])
     return rcpo_jax.Config.preset(
-        "halfcheetah-fast", env=env_name, cost_limit=own.cost_limit, num_envs=num_envs
-    )
+        "halfcheetah-fast", env=env_name, cost_limit=own.cost_limit, num_envs=num_envs,
+        mjx_impl="jax",
+    )  # fmt: skip
 
 
 def brax_section(args, total_envs: int) -> list[dict]:
@@ -354,6 +358,7 @@ def ppo_lag_velocity_section(args, progress=None) -> list[dict]:
     return [
         {
             "what": "rcpo_jax PPO-Lag, halfcheetah_velocity, 1 run",
+            "mjx_impl": config.resolved().mjx_impl,  # the default: Warp where it is faster
             "num_envs": config.num_envs,
             "num_steps": config.num_steps,
             "steps_per_s": ours["steps_per_s"],
