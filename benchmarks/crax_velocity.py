@@ -113,6 +113,7 @@ import functools
 import glob
 import importlib
 import importlib.metadata
+import importlib.util
 import json
 import os
 import subprocess
@@ -351,8 +352,6 @@ def run_in_site(site: str) -> None:
     only in the re-executed process."""
     if os.environ.get("RCPO_JAX_CRAX_SITE") == site:
         return
-    if not os.path.isdir(os.path.join(site, "crax")):
-        raise SystemExit(f"--site: {site} has no crax package (pip install --target {site} ...)")
     env = dict(os.environ, RCPO_JAX_CRAX_SITE=site, PYTHONPATH=f"{site}:{ROOT}")
     env[CALLER_PATH] = os.environ.get("PYTHONPATH", "")
     sys.stdout.flush()
@@ -417,8 +416,15 @@ def main() -> None:
     args = p.parse_args()
     if args.steps < NUM_ENVS * UNROLL * 2:
         p.error(f"--steps: at least {NUM_ENVS * UNROLL * 2} (two updates, for the timing)")
+    if args.site and not os.path.isdir(os.path.join(args.site, "crax")):
+        p.error(f"--site: {args.site} has no crax package (pip install --no-deps --target "
+                f"{args.site} crax-bench==0.1.0 mujoco==3.11.0 mujoco-mjx==3.11.0 ..., "
+                "the GPU suite's crax section)")  # fmt: skip
     if args.site:
         run_in_site(os.path.abspath(args.site))
+    if importlib.util.find_spec("crax") is None:
+        p.error("crax-bench is not installed here: run in CRAX's own environment "
+                "(pip install crax-bench==0.1.0) or pass --site DIR")  # fmt: skip
 
     kwargs = train_kwargs(args)
     crax_version = importlib.metadata.version("crax-bench")

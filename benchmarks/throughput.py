@@ -114,6 +114,7 @@ def sizes_rows(env_name: str, base: rcpo_jax.Config, args, progress=None) -> lis
             {
                 "what": f"{env_name} sweep {m} x {base.num_envs} envs",
                 "env": env_name,
+                "mjx_impl": base.resolved().mjx_impl,  # training's (raw: the env's, "jax")
                 "members": m,
                 "total_envs": batch,
                 "raw_mjx_sps": raw["steps_per_s"],

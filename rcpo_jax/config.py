@@ -285,7 +285,8 @@ class Config:
         "how the MJX envs step MuJoCo: 'jax' = MJX's XLA implementation (any device); 'warp' "
         "= MuJoCo Warp through MJX (NVIDIA GPUs; needs warp-lang, the 'warp' extra; on a "
         "CPU it runs, slowly); 'auto' = 'warp' on a GPU where warp-lang is installed, else "
-        "'jax' (training measured 1.9 to 2.2x faster on Warp on an H100), decided when a run "
+        "'jax' (HalfCheetah's training measured 1.9 to 2.2x faster on Warp on an H100), "
+        "decided when a run "
         "starts and recorded in its Result's config; plain-JAX envs (CartPole) and adapted "
         "envs step as 'jax' under 'auto' and refuse 'warp'",
         OneOf(MJX_IMPLS),

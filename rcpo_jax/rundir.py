@@ -157,6 +157,21 @@ def checkpoint_updates(path: str) -> list[int]:
     return sorted(found)
 
 
+def resolve(config: Config, path: str | None, resume: bool) -> Config:
+    """`config.resolved()`, except that `mjx_impl="auto"` resuming the run in `path` keeps
+    the implementation that run trained on (its config.json): "auto" leaves the choice to
+    the library, and the run has made it. A Warp run resumed where warp-lang is missing then
+    says what to install, as an explicit "warp" does."""
+    if config.mjx_impl == "auto" and resume and path:
+        try:
+            saved = read_saved(path)["config"].get("mjx_impl")
+        except (OSError, CheckpointError):  # no run there yet, or its own error comes later
+            saved = None
+        if saved in ("jax", "warp"):
+            return config.replace(mjx_impl=saved)
+    return config.resolved()
+
+
 def check_run_dir(path: str, config: Config, axes: dict | None, *, resume: bool) -> None:
     """What `RunDir(path, config, axes, resume=resume)` would refuse, raised the same way,
     with nothing created or written (the CLI checks before it prints anything)."""

@@ -37,7 +37,7 @@ from rcpo_jax.config import (
 from rcpo_jax.envs.base import take_members
 from rcpo_jax.program import params_of
 from rcpo_jax.result import Result
-from rcpo_jax.rundir import RunDir, to_host
+from rcpo_jax.rundir import RunDir, resolve, to_host
 
 OnChunk = Callable[[int, dict[str, np.ndarray]], None]
 
@@ -395,7 +395,7 @@ def train(
         DivergenceError: the run became non-finite (with `on_divergence="raise"`).
     """
     check_config(config, "train")
-    config = config.resolved()  # mjx_impl "auto" decided here, and recorded
+    config = resolve(config, run_dir, resume)  # mjx_impl "auto" decided, and recorded
     options = RunOptions(
         chunk_updates, progress, on_chunk, run_dir, resume, checkpoint_every, tensorboard,
         on_divergence, eval_every, eval_episodes, devices,
@@ -455,7 +455,7 @@ def sweep(
             range (named), before anything is compiled; and `train`'s errors.
     """
     check_config(config, "sweep")
-    config = config.resolved()
+    config = resolve(config, run_dir, resume)
     options = RunOptions(
         chunk_updates, progress, on_chunk, run_dir, resume, checkpoint_every, tensorboard,
         on_divergence, eval_every, eval_episodes, devices,

@@ -1,6 +1,7 @@
 """The reproduction scripts run end to end (tiny budgets), so they never rot."""
 
 import glob
+import importlib.util
 import json
 import os
 import re
@@ -497,18 +498,25 @@ def test_mjx_warp_says_what_it_needs_before_any_work(monkeypatch, capsys):
     assert ctrls.shape == (3, 5, env.action_size) and (ctrls >= low).all() and (ctrls <= high).all()
 
 
-def test_crax_velocity_refuses_a_site_without_crax_before_any_work(monkeypatch, tmp_path):
-    """`--site` names the folder CRAX's wheels were installed into; one without CRAX stops
-    at once saying so (nothing imported from it, no device time spent on the GPU)."""
+def test_crax_velocity_refuses_a_site_without_crax_before_any_work(monkeypatch, tmp_path, capsys):
+    """`--site` names the folder CRAX's wheels were installed into; one without CRAX, or no
+    CRAX at all, stops at once saying so in one line (exit 2, as argparse's errors; nothing
+    imported from it, no device time spent on the GPU)."""
     from benchmarks import crax_velocity
 
     monkeypatch.delenv("RCPO_JAX_CRAX_SITE", raising=False)
-    monkeypatch.setattr(sys, "argv", ["crax_velocity", "--site", str(tmp_path), "--beside"])
-    with pytest.raises(SystemExit, match=r"--site: .* has no crax package"):
-        crax_velocity.main()
-    monkeypatch.setattr(sys, "argv", ["crax_velocity", "--steps", "4096"])
-    with pytest.raises(SystemExit):  # argparse's error: two updates at least
-        crax_velocity.main()
+    cases = [
+        (["--site", str(tmp_path), "--beside"], r"--site: .* has no crax package .*crax-bench"),
+        (["--beside"], r"crax-bench is not installed here: .* or pass --site DIR"),
+        (["--steps", "4096"], r"--steps: at least 8192"),
+    ]
+    if importlib.util.find_spec("crax") is not None:
+        cases = [c for c in cases if "not installed" not in c[1]]
+    for argv, said in cases:
+        monkeypatch.setattr(sys, "argv", ["crax_velocity", *argv])
+        with pytest.raises(SystemExit) as info:
+            crax_velocity.main()
+        assert info.value.code == 2 and re.search(said, capsys.readouterr().err), argv
 
 
 def test_throughput_draws_every_envs_rate_from_one_cards_jsons(tmp_path):

@@ -601,6 +601,30 @@ def test_cli_resume_alone_continues_the_saved_config_and_sweep_axes(runs, capsys
     assert asked == [] and compiling._COMPILED == {}
 
 
+def test_cli_resume_with_the_config_given_again_keeps_the_runs_mjx_impl(runs, capsys):
+    """The config rebuilt from flags (mjx_impl "auto" by default) agrees with the saved run,
+    whose config.json records the implementation "auto" chose ("jax" on this CPU); and in
+    Python "auto" resuming a run keeps that run's implementation, where a new run decides."""
+    from rcpo_jax import rundir
+
+    flags = ["--total-timesteps", str(8 * 32 * 4), "--num-envs", "8", "--num-steps", "32"]
+    for extra in ([], ["--mjx-impl", "auto"]):
+        assert main(["train", "--run-dir", str(runs / "run"), "--resume", "--quiet", *flags,
+                     *extra]) == 0  # fmt: skip
+        assert "nothing left to train" in capsys.readouterr().out
+    hopper = Config(env="hopper_velocity")
+    saved = tmp = runs / "warp_run"
+    tmp.mkdir(exist_ok=True)
+    (tmp / "config.json").write_text(
+        json.dumps({"config": hopper.replace(mjx_impl="warp").to_dict()})
+    )
+    assert rundir.resolve(hopper, str(saved), resume=True).mjx_impl == "warp"  # the run's
+    assert rundir.resolve(hopper, str(saved), resume=False).mjx_impl == "jax"  # this CPU's
+    assert rundir.resolve(hopper, str(runs / "none"), resume=True).mjx_impl == "jax"
+    explicit = hopper.replace(mjx_impl="jax")  # kept as given: the mismatch is named later
+    assert rundir.resolve(explicit, str(saved), resume=True).mjx_impl == "jax"
+
+
 def test_saved_sweep_axes_round_trip_through_the_sweep_flag():
     from rcpo_jax.cli import _axis_spec, parse_axes
 
