@@ -175,7 +175,7 @@ def resolve(config: Config, path: str | None, resume: bool) -> Config:
 def check_run_dir(path: str, config: Config, axes: dict | None, *, resume: bool) -> None:
     """What `RunDir(path, config, axes, resume=resume)` would refuse, raised the same way,
     with nothing created or written (the CLI checks before it prints anything)."""
-    _check(os.path.abspath(path), _describe(config, axes), resume)
+    _check(os.path.abspath(path), _describe(resolve(config, path, resume), axes), resume)
 
 
 def _check(path: str, description: dict, resume: bool) -> tuple[bool, int | None]:
@@ -301,7 +301,8 @@ class RunDir:
         tensorboard: bool = False,
     ):
         self.path = os.path.abspath(path)
-        self.description = _describe(config, axes)
+        # mjx_impl "auto" as the run has it (a resumed run's own; else this machine's)
+        self.description = _describe(resolve(config, self.path, resume), axes)
         config_path = os.path.join(self.path, CONFIG_FILE)
         occupied, self.extended_from = _check(self.path, self.description, resume)
         if self.extended_from is not None:
