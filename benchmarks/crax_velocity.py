@@ -416,11 +416,11 @@ def main() -> None:
     args = p.parse_args()
     if args.steps < NUM_ENVS * UNROLL * 2:
         p.error(f"--steps: at least {NUM_ENVS * UNROLL * 2} (two updates, for the timing)")
-    if args.site and not os.path.isdir(os.path.join(args.site, "crax")):
-        p.error(f"--site: {args.site} has no crax package (pip install --no-deps --target "
-                f"{args.site} crax-bench==0.1.0 mujoco==3.11.0 mujoco-mjx==3.11.0 ..., "
-                "the GPU suite's crax section)")  # fmt: skip
     if args.site:
+        if not os.path.isdir(os.path.join(args.site, "crax")):
+            p.error(f"--site: {args.site} has no crax package (pip install --no-deps --target "
+                    f"{args.site} crax-bench==0.1.0 mujoco==3.11.0 mujoco-mjx==3.11.0 ..., "
+                    "the GPU suite's crax section)")  # fmt: skip
         run_in_site(os.path.abspath(args.site))
     if importlib.util.find_spec("crax") is None:
         p.error("crax-bench is not installed here: run in CRAX's own environment "

@@ -189,12 +189,6 @@ SECTIONS = {
         )
         for env in ("hopper_velocity", "walker2d_velocity", "ant_velocity", "humanoid_velocity")
     },
-    # Issue 28: MJX's Warp implementation against its JAX one, raw stepping at 256 and 4096
-    # worlds, the parity of both with MuJoCo C, and training (mjx_impl "jax" and "warp") at
-    # 1 and 8 members, one env per call. Humanoid: raw stepping at 256 worlds and training at
-    # 1 and 8 members (its raw part alone at 4096 ran past 240 s on an H200, 2026-12-22).
-    # Needs warp-lang on the machine (not on its image, 2026-12-21: scripts/warp-parts.sh
-    # carries it in parts).
     # Issue 28: CRAX's PPO-Lag on its velocity HalfCheetah (MJX) beside this library's PPO-Lag
     # at the matched sizes, one card, one call: steps/s, compile, time to 1e7 steps. CRAX's
     # packages (crax-bench 0.1.0, its mujoco and mujoco-mjx 3.11) in a site folder of their
@@ -203,6 +197,12 @@ SECTIONS = {
     "crax": (
         "crax_velocity --site /tmp/site-crax --seeds 1 --steps 2007040 --beside", None, 240, 1.0
     ),
+    # Issue 28: MJX's Warp implementation against its JAX one, raw stepping at 256 and 4096
+    # worlds, the parity of both with MuJoCo C, and training (mjx_impl "jax" and "warp") at
+    # 1 and 8 members, one env per call. Humanoid: raw stepping at 256 worlds and training at
+    # 1 and 8 members (its raw part alone at 4096 ran past 240 s on an H200, 2026-12-22).
+    # Needs warp-lang on the machine (not on its image, 2026-12-21: scripts/warp-parts.sh
+    # carries it in parts).
     "warp_halfcheetah": ("mjx_warp --envs halfcheetah", None, 240, 1.0),
     "warp_ant": ("mjx_warp --envs ant_velocity", None, 300, 1.0),
     "warp_humanoid": ("mjx_warp --envs humanoid_velocity --batch 256", None, 300, 1.0),

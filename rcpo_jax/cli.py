@@ -681,7 +681,6 @@ def _train(args) -> int:
         eval_episodes=args.eval_episodes,
     )
     runner.RunOptions(**options).validate(config.num_updates)  # a refusal stays one line
-    config = rundir.resolve(config, args.run_dir, args.resume)  # as train and sweep decide it
     make_env(config)  # a missing extra too
     if args.run_dir:  # and the run directory's refusals, before the notes
         listed = None if axes is None else {k: list(v) for k, v in axes.items()}  # as sweep's
