@@ -56,6 +56,10 @@ def _random_actions(env, key, n):
     return jax.random.uniform(key, (n, env.action_size), minval=-1.5, maxval=1.5)
 
 
+def _strongly_typed(tree):
+    return jax.tree.map(lambda x: jax.lax.convert_element_type(x, jnp.asarray(x).dtype), tree)
+
+
 def _check_parity(env, raw_reset, raw_step, n=100, jit_raw_step=True):
     """Step the adapter and the raw env side by side; the raw env is reset with the key the
     adapter's auto-reset uses. Returns how many episodes ended (terminated, truncated)."""
@@ -66,7 +70,11 @@ def _check_parity(env, raw_reset, raw_step, n=100, jit_raw_step=True):
     if not jit_raw_step:
         step = jax.jit(env.step)
         both = lambda ts, raw, a: (step(ts, a), raw_step(raw, a))  # noqa: E731
-    timestep = env.reset(key)
+    else:
+        # A raw reset's reward and done are weakly typed, a raw step's not: without this the
+        # first reset after an episode end would trace and compile `both` a second time.
+        raw_reset = jax.jit(lambda k, reset=raw_reset: _strongly_typed(reset(k)))
+    timestep = jax.jit(env.reset)(key)
     _, init_key = jax.random.split(key)
     raw = raw_reset(init_key)
     np.testing.assert_array_equal(timestep.obs, raw.obs)

@@ -142,17 +142,21 @@ def test_program_reads_only_static_fields():
 
 @pytest.mark.timeout(120)
 def test_halfcheetah_writes_no_mujoco_log_and_prints_no_warp_noise(tmp_path):
+    # Jitted, as test_halfcheetah.py steps the same env: the child reads that compiled step
+    # from the session's cache (stepping MJX op by op took 25 s of this test).
     code = (
         "from rcpo_jax import envs; import jax; env = envs.make('halfcheetah');"
-        "ts = env.reset(jax.random.PRNGKey(0)); env.step(ts, jax.numpy.zeros(6)); print('OK')"
+        "ts = jax.jit(env.reset)(jax.random.PRNGKey(0));"
+        "jax.jit(env.step)(ts, jax.numpy.zeros(6)); print('OK')"
     )
+    cache = os.environ["RCPO_JAX_TEST_CHILD_CACHE"]
     proc = subprocess.run(
         [sys.executable, "-c", code],
         cwd=tmp_path,
         capture_output=True,
         text=True,
         timeout=110,
-        env={**os.environ, "JAX_PLATFORMS": "cpu"},
+        env={**os.environ, "JAX_PLATFORMS": "cpu", "JAX_COMPILATION_CACHE_DIR": cache},
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "OK" in proc.stdout

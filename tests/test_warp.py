@@ -60,7 +60,7 @@ def _rollout(impl: str, worlds: int, steps: int):
     """Obs, reward, cost and done of `worlds` envs from the same resets under the same
     actions, with 4-step episodes so that every world auto-resets during the roll."""
     env = envs.make(ENV, impl=impl, max_episode_steps=4)
-    timestep = jax.vmap(env.reset)(jax.random.split(jax.random.key(0), worlds))
+    timestep = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), worlds))
     step = jax.jit(jax.vmap(env.step))
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, worlds, env.action_size))
     out = []
