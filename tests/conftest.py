@@ -37,6 +37,32 @@ import jax  # noqa: E402
 # From the first jit on (rcpo_jax turns the cache on at the first train or sweep only).
 jax.config.update("jax_compilation_cache_dir", os.environ["RCPO_JAX_TEST_CHILD_CACHE"])
 
+# Where the suite's minutes go: with RCPO_JAX_TEST_COMPILE_LOG=PATH every trace, lowering and
+# XLA compile (a disk-cache hit included, as its short read) of the tests' own processes
+# appends a JSON line {test, kind, fun, s} to PATH; `python scripts/suite_minutes.py PATH`
+# sums them per test. Children's compiles show only in their test's wall time.
+if os.environ.get("RCPO_JAX_TEST_COMPILE_LOG"):
+    import json
+
+    import jax.monitoring
+
+    _KINDS = {
+        "/jax/core/compile/jaxpr_trace_duration": "trace",
+        "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
+        "/jax/core/compile/backend_compile_duration": "compile",
+    }
+
+    def _log_compile(event: str, seconds: float, **kwargs) -> None:
+        kind = _KINDS.get(event)
+        if kind is None or seconds < 0.05:
+            return
+        test = os.environ.get("PYTEST_CURRENT_TEST", "").rsplit(" (", 1)[0]
+        line = {"test": test, "kind": kind, "fun": str(kwargs.get("fun_name", "")), "s": seconds}
+        with open(os.environ["RCPO_JAX_TEST_COMPILE_LOG"], "a") as f:
+            f.write(json.dumps(line) + "\n")
+
+    jax.monitoring.register_event_duration_secs_listener(_log_compile)
+
 try:  # Gymnasium's reference envs compile the same MJCF: keep MuJoCo's log out of the tree.
     import warnings
 
@@ -106,16 +132,18 @@ def _release_compiled_programs():
 # collection order (xdist's own reorder puts the files with the most tests first, which left
 # the adapters' and HalfCheetah's few long tests to the end, the other worker idle). Longest
 # first is the classic fix for that tail; every other file keeps its order.
-SLOWEST_FIRST = (
+SLOWEST_FIRST = (  # 2026-12-22's `--durations=0` (benchmarks/NOTES.md, item 78)
     "test_velocity_envs.py",
     "test_adapters.py",
     "test_halfcheetah.py",
-    "test_rundirs.py",
-    "test_benchmark_scripts.py",
     "test_trust_region.py",
-    "test_readme.py",
-    "test_cost_critic.py",
+    "test_rundirs.py",
+    "test_warp.py",
+    "test_benchmark_scripts.py",
     "test_algorithms.py",
+    "test_readme.py",
+    "test_cli_and_io.py",
+    "test_cost_critic.py",
 )
 
 

@@ -163,3 +163,23 @@ def test_halfcheetah_writes_no_mujoco_log_and_prints_no_warp_noise(tmp_path):
     assert not list(tmp_path.iterdir()), list(tmp_path.iterdir())
     for noise in ("warp", "settotalmass"):
         assert noise not in proc.stdout + proc.stderr
+
+
+def test_suite_minutes_sums_the_compile_log_per_test():
+    """scripts/suite_minutes.py: the per-kind sums and the tests ranked by their seconds."""
+    import importlib.util
+    import json
+
+    path = PACKAGE.parent / "scripts" / "suite_minutes.py"
+    spec = importlib.util.spec_from_file_location("suite_minutes", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    records = [("a", "trace", 1.0), ("b", "compile", 5.0), ("a", "compile", 2.5)]
+    records.append(("", "lower", 0.5))  # outside a test: module-level code at collection
+    lines = [json.dumps({"test": t, "kind": k, "fun": "f", "s": s}) for t, k, s in records]
+    totals = module.per_test([*lines, ""])
+    assert totals["a"] == {"trace": 1.0, "lower": 0.0, "compile": 2.5}
+    assert totals["(outside a test)"]["lower"] == 0.5
+    text = module.table(totals, top=2).splitlines()
+    assert text[0] == "3 tests: trace 1.0 s, lower 0.5 s, compile 7.5 s"
+    assert text[2].endswith("  b") and text[3].endswith("  a") and len(text) == 4
