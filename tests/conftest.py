@@ -1,19 +1,21 @@
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-# XLA's CPU backend at optimisation level 1 (below its default; LLVM's passes lighter,
-# XLA's own HLO passes, fusion among them, unchanged): the suite is mostly compiling MJX
-# programs (one Hopper step is 2.9 MB of StableHLO, 47 s to compile at the default level).
-# At level 1 the tiny Hopper training test took 46 s (97 s alone at the default) and a
-# run-heavy gymnax test 24 s (37 s at level 2), the two side by side; level 0 compiled as
-# fast but ran that gymnax test 2.6x slower; the whole suite took 991 s of pytest against
-# 1,084 s at the default (benchmarks/NOTES.md, item 42). Every test passes alike. Tests
-# check correctness; what users run and what the benchmarks time keep XLA's default.
-# Children inherit it (isolation.child_env copies this environment); a user's own XLA_FLAGS
-# are kept.
-if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+# XLA's CPU backend at optimisation level 0 (its default is 2; LLVM's passes lighter, XLA's
+# own HLO passes, fusion among them, unchanged): the suite is mostly compiling programs that
+# it runs for a few updates, and LLVM's code generation is most of a compile (2.1 of 2.4 s
+# for a tiny CartPole training program at level 1, 15.6 of 29 s for the tiny Hopper one).
+# The whole suite on this 2-core CPU took 882 s of pytest at level 0 against 1,058 to 1,072 s
+# at level 1 (benchmarks/NOTES.md, items 42 and 78). The few tests that run long (learning
+# tests, long evaluations) are marked `run_heavy` and compile at level 1 (the fixture below).
+# Every test passes alike. Tests check correctness; what users run and what the benchmarks
+# time keep XLA's default. Children inherit it (isolation.child_env copies this
+# environment); a user's own XLA_FLAGS are kept.
+TEST_XLA_LEVEL, RUN_HEAVY_XLA_LEVEL = 0, 1
+LEVEL_SET_HERE = "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", "")
+if LEVEL_SET_HERE:
     flags = os.environ.get("XLA_FLAGS", "")
-    os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level=1".strip()
+    os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level={TEST_XLA_LEVEL}".strip()
 # One persistent compilation cache per test session, for the tests' own processes (every
 # xdist worker) and their children alike: a program that several tests compile (the same env
 # step jitted anew, a child's run resumed in the test's process, the docs' examples) compiles
@@ -125,6 +127,31 @@ def _release_compiled_programs():
 
     compiling._COMPILED.clear()
     jax.clear_caches()
+
+
+@pytest.fixture(autouse=True)
+def _run_heavy_tests_compile_optimised(request, monkeypatch):
+    """A test marked `run_heavy` (it runs its programs long enough for their speed to count)
+    compiles at XLA level RUN_HEAVY_XLA_LEVEL: every compile of its process through the
+    options jax derives for it, and its children through XLA_FLAGS. Programs held from an
+    earlier test of the module are reused as they are; a level the user set is kept."""
+    if request.node.get_closest_marker("run_heavy") is None or not LEVEL_SET_HERE:
+        return
+    from jax._src import compiler  # where every jit and AOT compile takes its options
+
+    original = compiler.get_compile_options
+    level = {"xla_backend_optimization_level": RUN_HEAVY_XLA_LEVEL}
+
+    def optimised(*args, env_options_overrides=None, **kwargs):
+        options = {**level, **(env_options_overrides or {})}
+        return original(*args, env_options_overrides=options, **kwargs)
+
+    monkeypatch.setattr(compiler, "get_compile_options", optimised)
+    flags = os.environ["XLA_FLAGS"].replace(
+        f"--xla_backend_optimization_level={TEST_XLA_LEVEL}",
+        f"--xla_backend_optimization_level={RUN_HEAVY_XLA_LEVEL}",
+    )
+    monkeypatch.setenv("XLA_FLAGS", flags)
 
 
 # The files that take longest go first (test time on 2 workers, this session's `--durations`,

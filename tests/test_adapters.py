@@ -198,6 +198,7 @@ PENDULUM = dict(
 )
 
 
+@pytest.mark.run_heavy
 @pytest.mark.timeout(300)
 def test_constrained_gymnax_pendulum(pendulum):
     """Plain PPO swings the pendulum up; RCPO's lambda rises while the torque limit is broken,
@@ -256,7 +257,7 @@ def test_named_cost_and_errors(gymnax_pair):
     # A cost that a Playground env reports in its metrics, named.
     cheetah = playground.dm_control_suite.load("CartpoleBalance", config_overrides={"impl": "jax"})
     named = envs.from_playground(cheetah, cost="reward/small_control")
-    timestep = jax.jit(named.step)(named.reset(jax.random.PRNGKey(0)), jnp.zeros(1))
+    timestep = jax.jit(named.step)(jax.jit(named.reset)(jax.random.PRNGKey(0)), jnp.zeros(1))
     assert np.isfinite(timestep.cost)
     with pytest.raises(ValueError, match="env: must be one of .* register it first"):
         Config(env="not_registered")

@@ -183,3 +183,27 @@ def test_suite_minutes_sums_the_compile_log_per_test():
     text = module.table(totals, top=2).splitlines()
     assert text[0] == "3 tests: trace 1.0 s, lower 0.5 s, compile 7.5 s"
     assert text[2].endswith("  b") and text[3].endswith("  a") and len(text) == 4
+
+
+def _compile_level(options) -> int | None:
+    return dict(options.env_option_overrides).get("xla_backend_optimization_level")
+
+
+@pytest.mark.run_heavy
+def test_a_run_heavy_test_compiles_at_level_1_here_and_in_its_children():
+    from conftest import LEVEL_SET_HERE, RUN_HEAVY_XLA_LEVEL
+    from jax._src import compiler
+
+    if not LEVEL_SET_HERE:
+        pytest.skip("XLA_FLAGS set a level of its own, which the suite keeps")
+    assert _compile_level(compiler.get_compile_options(1, 1)) == RUN_HEAVY_XLA_LEVEL == 1
+    assert "--xla_backend_optimization_level=1" in os.environ["XLA_FLAGS"]
+
+
+def test_the_other_tests_compile_at_the_suites_level():
+    from conftest import LEVEL_SET_HERE, TEST_XLA_LEVEL
+    from jax._src import compiler
+
+    assert _compile_level(compiler.get_compile_options(1, 1)) is None  # XLA_FLAGS' level
+    if LEVEL_SET_HERE:
+        assert f"--xla_backend_optimization_level={TEST_XLA_LEVEL}" in os.environ["XLA_FLAGS"]

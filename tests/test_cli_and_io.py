@@ -139,6 +139,7 @@ def test_plot_groups_seeds_and_refuses_to_overwrite(tmp_path):
     ]
 
 
+@pytest.mark.run_heavy
 @pytest.mark.timeout(600)
 def test_notebook_executes(tmp_path):
     nbformat = extra("nbformat")

@@ -118,6 +118,7 @@ def test_ppo_lag_lambda_rises_while_the_velocity_limit_is_violated():
 RETURN_RTOL, COST_TOL = 0.02, 0.002
 
 
+@pytest.mark.run_heavy
 @pytest.mark.timeout(300)
 def test_mujoco_c_evaluation_matches_mjx():
     member = rcpo_jax.load(TRAINED, member=4)  # fixed lambda 0.1 of the CPU learning run

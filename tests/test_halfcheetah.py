@@ -173,6 +173,7 @@ def test_normalisation_is_a_no_op_when_off(tiny_result):
     assert float(result.state.reward_stats.count) == 0.0
 
 
+@pytest.mark.run_heavy
 @pytest.mark.timeout(240)
 def test_first_updates_of_ppo_raise_the_reward_above_the_random_policys():
     """A regression that stops HalfCheetah from learning fails here, in CI, on the CPU."""

@@ -135,6 +135,7 @@ def test_metrics_shapes_and_episode_stats_across_rollouts():
     np.testing.assert_array_equal(m["timesteps"], np.arange(1, config.num_updates + 1) * 32)
 
 
+@pytest.mark.run_heavy
 @pytest.mark.timeout(300)
 def test_plain_ppo_learns_cartpole():
     result = rcpo_jax.train(Config(total_timesteps=500_000))
@@ -142,6 +143,7 @@ def test_plain_ppo_learns_cartpole():
     assert final >= 450, final
 
 
+@pytest.mark.run_heavy
 @pytest.mark.timeout(300)
 def test_rcpo_moves_the_cart_left():
     config = Config.preset("cartpole-seed")
