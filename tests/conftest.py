@@ -12,10 +12,14 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # time keep XLA's default. Children inherit it (isolation.child_env copies this
 # environment); a user's own XLA_FLAGS are kept.
 TEST_XLA_LEVEL, RUN_HEAVY_XLA_LEVEL = 0, 1
-LEVEL_SET_HERE = "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", "")
-if LEVEL_SET_HERE:
+# Whether the suite chose the level (not the user's XLA_FLAGS), told to the xdist workers and
+# children too, which inherit XLA_FLAGS with the level already in it.
+_SET_BY_SUITE = "RCPO_JAX_TEST_XLA_LEVEL_SET"
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     flags = os.environ.get("XLA_FLAGS", "")
     os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level={TEST_XLA_LEVEL}".strip()
+    os.environ[_SET_BY_SUITE] = "1"
+LEVEL_SET_HERE = os.environ.get(_SET_BY_SUITE) == "1"
 # One persistent compilation cache per test session, for the tests' own processes (every
 # xdist worker) and their children alike: a program that several tests compile (the same env
 # step jitted anew, a child's run resumed in the test's process, the docs' examples) compiles

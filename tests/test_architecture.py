@@ -194,7 +194,7 @@ def test_a_run_heavy_test_compiles_at_level_1_here_and_in_its_children():
     from conftest import LEVEL_SET_HERE, RUN_HEAVY_XLA_LEVEL
     from jax._src import compiler
 
-    if not LEVEL_SET_HERE:
+    if not LEVEL_SET_HERE and not os.environ.get("CI"):  # CI sets no level: never skipped
         pytest.skip("XLA_FLAGS set a level of its own, which the suite keeps")
     assert _compile_level(compiler.get_compile_options(1, 1)) == RUN_HEAVY_XLA_LEVEL == 1
     assert "--xla_backend_optimization_level=1" in os.environ["XLA_FLAGS"]
