@@ -5,9 +5,10 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # own HLO passes, fusion among them, unchanged): the suite is mostly compiling programs that
 # it runs for a few updates, and LLVM's code generation is most of a compile (2.1 of 2.4 s
 # for a tiny CartPole training program at level 1, 15.6 of 29 s for the tiny Hopper one).
-# The whole suite on this 2-core CPU took 882 s of pytest at level 0 against 1,058 to 1,072 s
-# at level 1 (benchmarks/NOTES.md, items 42 and 78). The few tests that run long (learning
-# tests, long evaluations) are marked `run_heavy` and compile at level 1 (the fixture below).
+# The whole suite on a 2-core CPU took 882 s of pytest at level 0 against 1,058 s at level 1
+# on the same machine and day (benchmarks/NOTES.md, items 42 and 78). The few tests that run
+# long (learning tests, long evaluations) are marked `run_heavy` and compile at level 1 (the
+# fixture below).
 # Every test passes alike. Tests check correctness; what users run and what the benchmarks
 # time keep XLA's default. Children inherit it (isolation.child_env copies this
 # environment); a user's own XLA_FLAGS are kept.
