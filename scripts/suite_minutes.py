@@ -43,8 +43,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("log", help="the file RCPO_JAX_TEST_COMPILE_LOG named")
     parser.add_argument("--top", type=int, default=30, help="how many tests to list (30)")
     args = parser.parse_args(argv)
-    with open(args.log) as f:
-        print(table(per_test(f), args.top))
+    if args.top < 1:
+        parser.error(f"--top: must be a positive integer (got {args.top})")
+    try:
+        with open(args.log) as f:
+            totals = per_test(f)
+    except OSError as error:
+        parser.error(f"log: cannot read {args.log!r} ({error.strerror})")
+    except (json.JSONDecodeError, KeyError) as error:
+        parser.error(f"log: {args.log!r} is not a RCPO_JAX_TEST_COMPILE_LOG file ({error})")
+    print(table(totals, args.top))
 
 
 if __name__ == "__main__":

@@ -165,8 +165,9 @@ def test_halfcheetah_writes_no_mujoco_log_and_prints_no_warp_noise(tmp_path):
         assert noise not in proc.stdout + proc.stderr
 
 
-def test_suite_minutes_sums_the_compile_log_per_test():
-    """scripts/suite_minutes.py: the per-kind sums and the tests ranked by their seconds."""
+def test_suite_minutes_sums_the_compile_log_per_test(tmp_path, capsys):
+    """scripts/suite_minutes.py: the per-kind sums, the tests ranked by their seconds, and a
+    one-line error for a missing or foreign log and a bad --top."""
     import importlib.util
     import json
 
@@ -183,6 +184,17 @@ def test_suite_minutes_sums_the_compile_log_per_test():
     text = module.table(totals, top=2).splitlines()
     assert text[0] == "3 tests: trace 1.0 s, lower 0.5 s, compile 7.5 s"
     assert text[2].endswith("  b") and text[3].endswith("  a") and len(text) == 4
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("not json\n")
+    for argv, message in (
+        ([str(tmp_path / "none.jsonl")], "log: cannot read"),
+        ([str(bad)], "is not a RCPO_JAX_TEST_COMPILE_LOG file"),
+        ([str(bad), "--top", "0"], "--top: must be a positive integer (got 0)"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            module.main(argv)
+        assert exit_info.value.code == 2
+        assert message in capsys.readouterr().err, argv
 
 
 def _compile_level(options) -> int | None:
