@@ -125,7 +125,8 @@ SECTIONS = {
     # second program (its own compile): about 200 s predicted.
     "profile_fine": (
         f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS} {FINE_RULES}",
-        f"lambda_profile {TOY} --lambdas 0.1 0.3 {FINE_RULES}",
+        f"lambda_profile {TOY} --lambdas 0.1 0.3 {FINE_RULES}"
+        " --rule lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0",
         240, 0.6,
     ),
     # Issue 26's next measurement, about the 3-seed best so far (K_i 0.05 K_p 1: 95.5% of
@@ -135,6 +136,18 @@ SECTIONS = {
     "profile_pid": (
         f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS}"
         " --pid 0.03 1 0 --pid 0.05 1 1 --pid 0.05 0.5 0",
+        None, 240, 0.6,
+    ),
+    # Issue 26, the estimate's smoothing: the proportional term reads an EMA of the error
+    # (factor 0.95, OmniSafe's: about 20 updates of lag in a 245-update run) though the
+    # rollout estimate averages 4,096 steps; the best rule so far (K_i 0.05 K_p 1) beside the
+    # same gains with no smoothing and with 0.8, K_p 3 and K_i 0.1 with none, 3 seeds.
+    "profile_ema": (
+        f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS} --pid 0.05 1 0"
+        " --rule lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0.8"
+        " --rule lagrange_lr=0.05,pid_kp=3,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.1,pid_kp=3,pid_delta_p_ema_alpha=0",
         None, 240, 0.6,
     ),
     "profile": (

@@ -1,36 +1,77 @@
 """The lambda profile: fixed lambdas against learned multipliers, return against both costs.
 
     python -m benchmarks.lambda_profile [--preset cartpole-seed] [--lambdas 0 0.1 1 10]
-        [--seeds 3] [--rcpo-lr 0.02 0.1] [--pid KI KP KD ...] [--ppo-lag-lr 0.02]
-        [--set NAME=VALUE ...] [--run-dir DIR [--chunk-updates N]]
+        [--seeds 3] [--rcpo-lr 0.02 0.1] [--pid KI KP KD ...] [--rule NAME=VALUE,... ...]
+        [--ppo-lag-lr 0.02] [--set NAME=VALUE ...] [--run-dir DIR [--chunk-updates N]]
 
 One sweep (`rcpo_jax.profile`): every fixed lambda and the learned rules (RCPO at each
-`--rcpo-lr`, the PID rule of each `--pid`; with neither, the preset's own multiplier), `--seeds`
-seeds each. `--ppo-lag-lr` adds PPO-Lag (advantage='cost_critic' is static, so another
-program) as a second profile merged into the first. Each member's cost by both measures (the
-multiplier's C over the last 10% of updates; the deterministic evaluation), the front's
-return interpolated at the limit on each, and each learned member's return as a fraction of
-it. With `--run-dir` each program checkpoints into DIR/<advantage> and the same command
-again resumes it. JSON and the two-panel figure go to benchmarks/results/.
+`--rcpo-lr`, the PID rule of each `--pid`, any traced fields of each `--rule`, such as
+`lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0`; with none of them, the preset's own
+multiplier), `--seeds` seeds each. `--ppo-lag-lr` adds PPO-Lag (advantage='cost_critic' is
+static, so another program) as a second profile merged into the first. Each member's cost by
+both measures (the multiplier's C over the last 10% of updates; the deterministic
+evaluation), the front's return interpolated at the limit on each, and each learned member's
+return as a fraction of it. With `--run-dir` each program checkpoints into DIR/<advantage>
+and the same command again resumes it. JSON and the two-panel figure go to
+benchmarks/results/.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 
 import rcpo_jax
 from benchmarks.common import preset_config, table, write
+from rcpo_jax.config import static_field_names
 from rcpo_jax.lambda_profile import plot_profile
 
 
-def learned_rules(rcpo_lrs, pids) -> dict[str, dict] | bool:
+def parse_rule(spec: str) -> tuple[str, dict]:
+    """`--rule NAME=VALUE,NAME=VALUE`: (its name in the tables, the fields); VALUE is JSON."""
+    fields = {}
+    for part in spec.split(","):
+        name, sep, text = part.partition("=")
+        try:
+            value = json.loads(text) if sep and name.strip() else None
+        except json.JSONDecodeError:
+            value = None
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise SystemExit(
+                f"--rule: expected NAME=NUMBER[,NAME=NUMBER...] of traced Config fields, "
+                f"e.g. lagrange_lr=0.05,pid_kp=1 (got {spec!r})"
+            )
+        fields[name.strip()] = value
+    return " ".join(f"{k}={v:g}" for k, v in fields.items()), fields
+
+
+def learned_rules(rcpo_lrs, pids, specs=()) -> dict[str, dict] | bool:
     """The rules sharing the fixed lambdas' program; True (the preset's) when none given."""
     rules = {f"RCPO lr={lr:g}": {"lagrange_lr": lr} for lr in rcpo_lrs}
     for ki, kp, kd in pids or ():
         rules[f"PID K_i={ki:g} K_p={kp:g} K_d={kd:g}"] = dict(lagrange_lr=ki, pid_kp=kp, pid_kd=kd)
+    rules.update(parse_rule(spec) for spec in specs)
     return rules or True
+
+
+def prepare(args: argparse.Namespace):
+    """(the Config, the learned rules) from the command line, each rule's fields checked by
+    the Config (a misspelt or out-of-range field is named before anything compiles)."""
+    config = preset_config(args)
+    rules = learned_rules(args.rcpo_lr, args.pid, args.rule)
+    for name, fields in (rules if isinstance(rules, dict) else {}).items():
+        static = [f for f in fields if f in static_field_names() or f == "seed"]
+        if static:
+            raise SystemExit(f"--rule {name}: {static[0]} is not a traced field (one program)")
+        try:
+            learns = config.replace(**fields).learns_multiplier
+        except (TypeError, ValueError) as e:
+            raise SystemExit(f"--rule {name}: {e}") from None
+        if not learns:
+            raise SystemExit(f"--rule {name}: learns nothing (lagrange_lr, pid_kp, pid_kd all 0)")
+    return config, rules
 
 
 def parser() -> argparse.ArgumentParser:
@@ -50,6 +91,11 @@ def parser() -> argparse.ArgumentParser:
         "--pid", type=float, nargs=3, action="append", default=None, metavar=("KI", "KP", "KD"),
         help="a PID rule (repeatable: several gains in the one program)",
     )  # fmt: skip
+    p.add_argument(
+        "--rule", action="append", default=[], metavar="NAME=VALUE,...",
+        help="a learned rule by its traced fields, e.g. lagrange_lr=0.05,pid_kp=1,"
+        "pid_delta_p_ema_alpha=0 (repeatable: several rules in the one program)",
+    )  # fmt: skip
     p.add_argument("--ppo-lag-lr", type=float, default=None, help="add PPO-Lag at this lr")
     p.add_argument(
         "--eval-episodes", type=int, default=10, help="evaluation episodes per member (%(default)s)"
@@ -67,7 +113,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main() -> None:
     args = parser().parse_args()
-    config = preset_config(args)
+    config, rules = prepare(args)
 
     def run(config, lambdas, learned):
         run_dir = args.run_dir and os.path.join(args.run_dir, config.advantage)
@@ -78,7 +124,7 @@ def main() -> None:
         )  # fmt: skip
 
     start = time.perf_counter()
-    prof = run(config, args.lambdas, learned_rules(args.rcpo_lr, args.pid))
+    prof = run(config, args.lambdas, rules)
     if args.ppo_lag_lr is not None:
         lag = config.replace(advantage="cost_critic", pid_kp=0.0, pid_kd=0.0)
         rule = {f"PPO-Lag lr={args.ppo_lag_lr:g}": {"lagrange_lr": args.ppo_lag_lr}}

@@ -87,7 +87,7 @@ def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
     profile = found["lambda_profile-"]
     assert [m["rule"] for m in profile["means"]] == [
         "fixed", "fixed", "RCPO lr=0.02", "RCPO lr=0.1", "PID K_i=0.02 K_p=0.2 K_d=0",
-        "PPO-Lag lr=0.02",
+        "lagrange_lr=0.05 pid_kp=1 pid_delta_p_ema_alpha=0", "PPO-Lag lr=0.02",
     ]  # fmt: skip
     assert [p["config"]["advantage"] for p in profile["programs"]] == ["penalized", "cost_critic"]
     assert set(profile["front_at_limit"]) == {"train", "eval"}
@@ -377,6 +377,36 @@ def test_groups_table_and_set_flags_by_hand():
         parse_sets(["num_envs=-1"], Config())
     with pytest.raises(SystemExit, match="expected NAME=VALUE"):
         parse_sets(["num_envs"], Config())
+
+
+@pytest.mark.timeout(60)
+def test_lambda_profile_rules_by_their_fields_are_checked_before_any_work():
+    from benchmarks import lambda_profile
+
+    def prepare(*rules):
+        flags = [x for r in rules for x in ("--rule", r)]
+        args = lambda_profile.parser().parse_args(["--preset", "halfcheetah-fast", *flags])
+        return lambda_profile.prepare(args)
+
+    config, rules = prepare("lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0", "pid_kp=0.5")
+    assert config.env == "halfcheetah"
+    assert rules == {
+        "lagrange_lr=0.05 pid_kp=1 pid_delta_p_ema_alpha=0":
+            {"lagrange_lr": 0.05, "pid_kp": 1, "pid_delta_p_ema_alpha": 0},
+        "pid_kp=0.5": {"pid_kp": 0.5},
+    }  # fmt: skip
+    for bad, said in [
+        ("lagrange_lr=0.05,pid_kpp=1", "pid_kpp: not a Config field; did you mean pid_kp"),
+        ("lagrange_lr=fast", "expected NAME=NUMBER"),
+        ("lagrange_lr", "expected NAME=NUMBER"),
+        ("lagrange_lr=true", "expected NAME=NUMBER"),
+        ("pid_delta_p_ema_alpha=1.5,lagrange_lr=0.1", "pid_delta_p_ema_alpha: must be in [0, 1)"),
+        ("num_envs=8,lagrange_lr=0.1", "num_envs is not a traced field"),
+        ("seed=3,lagrange_lr=0.1", "seed is not a traced field"),
+        ("gamma=0.9", "learns nothing"),
+    ]:
+        with pytest.raises(SystemExit, match=re.escape(said)):
+            prepare(bad)
 
 
 def test_throughput_sections_are_named_functions():
