@@ -168,7 +168,7 @@ def config_from_args(
         if changed:
             notes.append(f"note: --algo {args.algo} set {', '.join(changed)}")
         base = base.replace(**entry)
-    config = base.replace(**given)
+    config = _replace_naming_flags(base, given, getattr(args, "command", None))
     if getattr(args, "command", None) == "train" and _deployed_c_unread(config):
         notes.append(
             "note: --constraint-policy deployed: nothing reads the deployed policy's C here "
@@ -179,6 +179,20 @@ def config_from_args(
     for note in notes if said else ():
         print(note, file=sys.stderr)
     return config
+
+
+def _replace_naming_flags(base: Config, given: dict[str, Any], command: str | None) -> Config:
+    """`base.replace(**given)`, whose refusal of a value given as a flag names the flag, as
+    argparse's refusals do (`argument --total-timesteps: must be ...`), with the --help hint."""
+    try:
+        return base.replace(**given)
+    except ValueError as err:
+        field, sep, rest = str(err).partition(": ")
+        if not sep or field not in given or isinstance(err, UsageError):
+            raise
+        prog = f"python -m rcpo_jax {command}" if command else "python -m rcpo_jax"
+        flag = "--" + field.replace("_", "-")
+        raise UsageError(f"argument {flag}: {rest} (see {prog} --help)") from None
 
 
 def _deployed_c_unread(config: Config) -> bool:

@@ -775,9 +775,10 @@ def steps_mjx(env: str) -> bool:
 def _validate(config: Config) -> None:
     """Each field against its declared `allowed`, then the checks across fields."""
     if Registered().problem(config.env):
+        near = suggest.hint(config.env, envs_names())
         raise ValueError(
-            f"env: must be {Registered()} (got {config.env!r})"
-            f"{suggest.hint(config.env, envs_names())}; an env of your own or "
+            f"env: must be {Registered()} (got {config.env!r}){near}{' ' if near else '. '}"
+            "An env of your own, or "
             "one wrapped with rcpo_jax.envs.from_brax / from_playground / from_gymnax: "
             "register it first with rcpo_jax.envs.register(name, env) (on the command line: "
             "--import the file that does), also before loading a policy saved with it"

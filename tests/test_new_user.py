@@ -304,7 +304,7 @@ def test_cli_render_picks_egl_only_where_there_is_no_display(monkeypatch):
         (["--algo", "FOCOPZ"], "did you mean FOCOPS?"),
         (["--preset", "cartpole_seed"], "did you mean cartpole-seed?"),
         (["--env", "HalfCheetah"], "(got 'HalfCheetah'); did you mean halfcheetah?"),
-        (["--policy-update", "PPO"], "policy_update: must be one of"),
+        (["--policy-update", "PPO"], "argument --policy-update: must be one of"),
         (["--activation", "Tanh"], "(got 'Tanh'); did you mean tanh?"),
     ],
 )
@@ -325,7 +325,7 @@ def test_the_python_api_names_the_name_meant_too():
         rcpo_jax.ALGORITHMS["ppo_lag"]
     with pytest.raises(ValueError, match=r"did you mean halfcheetah_velocity\?"):
         rcpo_jax.envs.make("halfcheetah-velocity")
-    with pytest.raises(ValueError, match=r"\(got 'pong'\); an env of your own"):
+    with pytest.raises(ValueError, match=r"\(got 'pong'\)\. An env of your own"):
         Config(env="pong")  # nothing near: no guess
     tiny = Config(total_timesteps=512, num_envs=8, num_steps=32)
     with pytest.raises(ValueError, match=r"did you mean freeze\?"):

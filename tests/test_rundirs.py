@@ -311,16 +311,20 @@ def bad_inputs(r):
     run, sweep = str(r / "run"), str(r / "sweep")
     t = ["train", *TINY_FLAGS]
     return [
-        (["train", "--gamma", "2"], 2, "gamma: must be in (0, 1]"),
-        (["train", "--env", "pong"], 2, "env: must be one of"),
-        (["train", "--num-envs", "0"], 2, "num_envs: must be a positive integer"),
-        (["train", "--num-minibatches", "3"], 2, "num_minibatches: must divide"),
-        (["train", "--activation", "swish"], 2, "activation: must be one of"),
-        (["train", "--hidden-sizes", "0"], 2, "hidden_sizes: must be"),
-        (["train", "--lagrange-lr", "-1"], 2, "lagrange_lr: must be"),
+        (["train", "--gamma", "2"], 2, "argument --gamma: must be in (0, 1]"),
+        (["train", "--env", "pong"], 2, "argument --env: must be one of"),
+        (["train", "--num-envs", "0"], 2, "argument --num-envs: must be a positive integer"),
+        (["train", "--num-minibatches", "3"], 2, "argument --num-minibatches: must divide"),
+        (["train", "--activation", "swish"], 2, "argument --activation: must be one of"),
+        (["train", "--hidden-sizes", "0"], 2, "argument --hidden-sizes: must be"),
+        (["train", "--lagrange-lr", "-1"], 2, "argument --lagrange-lr: must be"),
         (["train", "--total-timesteps", "10"], 2, "at least one rollout, num_envs * num_steps"),
-        (["train", "--constraint-estimate", "max"], 2, "constraint_estimate: must be one of"),
-        (["train", "--seed", "-1"], 2, "seed: must be an integer"),
+        (
+            ["train", "--constraint-estimate", "max"],
+            2,
+            "argument --constraint-estimate: must be one of",
+        ),
+        (["train", "--seed", "-1"], 2, "argument --seed: must be an integer"),
         (["train", "--preset", "nope"], 2, "--preset: invalid choice"),
         (["train", "--num-envs", "eight"], 2, "--num-envs: must be an integer (1e6 and"),
         (["train", "--gamma", "y"], 2, "--gamma: must be a number; allowed: in (0, 1] (got 'y')"),
@@ -339,7 +343,11 @@ def bad_inputs(r):
             2,
             "sweep axes: members 0 and 1 are the same (seed=1, lagrange_init=0.0)",
         ),
-        (["train", "--constraint-policy", "mean"], 2, "constraint_policy: must be one of"),
+        (
+            ["train", "--constraint-policy", "mean"],
+            2,
+            "argument --constraint-policy: must be one of",
+        ),
         (
             [
                 "sweep",
@@ -483,7 +491,7 @@ def test_bad_cli_input_gives_one_line_and_an_exit_code(runs, capsys):
 @pytest.mark.timeout(200)
 def test_cli_errors_print_no_traceback_in_a_real_process(tmp_path):
     cases = [
-        (["train", "--gamma", "2"], 2, "gamma: must be in (0, 1]"),
+        (["train", "--gamma", "2"], 2, "argument --gamma: must be in (0, 1]"),
         # without the mujoco extra: a one-line error naming it
         (["train", "--env", "halfcheetah"], 2, "pip install 'rcpo_jax[mujoco]'"),
     ]
