@@ -228,10 +228,10 @@ def _sizes_config(env_name: str, num_envs: int) -> rcpo_jax.Config:
     the raw loop's and Brax's (the default "auto" is Warp on a GPU with warp-lang;
     `mjx_warp` times the two implementations against each other)."""
     own = rcpo_jax.Config.preset(ENV_DEFAULTS[env_name])
-    return rcpo_jax.Config.preset(
-        "halfcheetah-fast", env=env_name, cost_limit=own.cost_limit, num_envs=num_envs,
-        mjx_impl="jax",
-    )  # fmt: skip
+    fields = rcpo_jax.Config.preset("halfcheetah-fast").to_dict()  # every field by name: on
+    # purpose, so no warning that the env runs on another env's preset
+    fields.update(env=env_name, cost_limit=own.cost_limit, num_envs=num_envs, mjx_impl="jax")
+    return rcpo_jax.Config.from_dict(fields)
 
 
 def brax_section(args, total_envs: int) -> list[dict]:
