@@ -194,6 +194,20 @@ SECTIONS = {
         "throughput --sections env_sizes --raw-layout sweep --velocity-names hopper_velocity"
         " --members 128", None, 150, 1.0,
     ),
+    # Ant's 1, 8 and 32 took 480 s of a 480 s call on a fresh H100 (compiles 34 to 46 s raw,
+    # 62 to 69 s training), and its 128 alone did not finish in 255 s (2026-12-23): ask for
+    # it alone with most of a call. Humanoid, heavier still, in two halves.
+    "rates_ant_128": (
+        "throughput --sections env_sizes --raw-layout sweep --velocity-names ant_velocity"
+        " --members 128", None, 400, 1.0,
+    ),
+    **{
+        f"rates_humanoid_{'_'.join(sizes)}": (
+            "throughput --sections env_sizes --raw-layout sweep --velocity-names"
+            f" humanoid_velocity --members {' '.join(sizes)}", None, 400, 1.0,
+        )
+        for sizes in (("1", "8"), ("32", "128"))
+    },
     # Issue 28: Brax PPO on Brax's env of the same name beside this library's single run and
     # sweep of 8 x 256 at the same total batch (halfcheetah's is the throughput section's).
     **{
