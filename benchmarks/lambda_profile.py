@@ -39,10 +39,12 @@ def parse_rule(spec: str) -> tuple[str, dict]:
         except json.JSONDecodeError:
             value = None
         if not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise SystemExit(
+            raise ValueError(
                 f"--rule: expected NAME=NUMBER[,NAME=NUMBER...] of traced Config fields, "
                 f"e.g. lagrange_lr=0.05,pid_kp=1 (got {spec!r})"
             )
+        if name.strip() in fields:
+            raise ValueError(f"--rule: {name.strip()} given twice (in {spec!r})")
         fields[name.strip()] = value
     return " ".join(f"{k}={v:g}" for k, v in fields.items()), fields
 
@@ -52,31 +54,51 @@ def learned_rules(rcpo_lrs, pids, specs=()) -> dict[str, dict] | bool:
     rules = {f"RCPO lr={lr:g}": {"lagrange_lr": lr} for lr in rcpo_lrs}
     for ki, kp, kd in pids or ():
         rules[f"PID K_i={ki:g} K_p={kp:g} K_d={kd:g}"] = dict(lagrange_lr=ki, pid_kp=kp, pid_kd=kd)
-    rules.update(parse_rule(spec) for spec in specs)
+    for spec in specs:
+        name, fields = parse_rule(spec)
+        if name in rules:
+            raise ValueError(f"--rule {name}: given twice (the same members would train twice)")
+        rules[name] = fields
     return rules or True
 
 
 def prepare(args: argparse.Namespace):
-    """(the Config, the learned rules) from the command line, each rule's fields checked by
-    the Config (a misspelt or out-of-range field is named before anything compiles)."""
+    """(the Config, the learned rules) from the command line, checked before anything
+    compiles: the preset and `--set` by the Config, `--seeds` and `--lambdas`, and each
+    rule's fields (a misspelt, static or out-of-range field named). ValueError otherwise."""
     config = preset_config(args)
+    if args.seeds < 1:
+        raise ValueError(f"--seeds: must be a positive integer (got {args.seeds})")
+    if any(not lam >= 0 or lam == float("inf") for lam in args.lambdas):
+        raise ValueError(f"--lambdas: must be finite numbers >= 0 (got {args.lambdas})")
     rules = learned_rules(args.rcpo_lr, args.pid, args.rule)
     for name, fields in (rules if isinstance(rules, dict) else {}).items():
-        static = [f for f in fields if f in static_field_names() or f == "seed"]
+        if "seed" in fields:
+            raise ValueError(f"--rule {name}: seed is the profile's own axis (use --seeds)")
+        static = [f for f in fields if f in static_field_names()]
         if static:
-            raise SystemExit(f"--rule {name}: {static[0]} is not a traced field (one program)")
+            raise ValueError(
+                f"--rule {name}: {static[0]} is static (another program), and a rule shares "
+                "the fixed lambdas' program: give it with --set for every member, or run a "
+                "second profile"
+            )
         try:
             learns = config.replace(**fields).learns_multiplier
         except (TypeError, ValueError) as e:
-            raise SystemExit(f"--rule {name}: {e}") from None
+            raise ValueError(f"--rule {name}: {e}") from None
         if not learns:
-            raise SystemExit(f"--rule {name}: learns nothing (lagrange_lr, pid_kp, pid_kd all 0)")
+            raise ValueError(f"--rule {name}: learns nothing (lagrange_lr, pid_kp, pid_kd all 0)")
     return config, rules
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--preset", default="cartpole-seed", help="the Config (%(default)s)")
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks.lambda_profile", description=__doc__.splitlines()[0]
+    )
+    p.add_argument(
+        "--preset", default="cartpole-seed", choices=rcpo_jax.presets.names(),
+        help="the Config (%(default)s)",
+    )  # fmt: skip
     p.add_argument(
         "--lambdas", type=float, nargs="+", default=[0, 0.1, 0.3, 1, 3, 10],
         help="the fixed lambdas of the front (%(default)s)",
@@ -112,8 +134,12 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main() -> None:
-    args = parser().parse_args()
-    config, rules = prepare(args)
+    p = parser()
+    args = p.parse_args()
+    try:
+        config, rules = prepare(args)
+    except ValueError as e:  # one line, before anything compiles
+        p.error(str(e))
 
     def run(config, lambdas, learned):
         run_dir = args.run_dir and os.path.join(args.run_dir, config.advantage)
@@ -132,7 +158,8 @@ def main() -> None:
     data = {"preset": args.preset, "wall_s": time.perf_counter() - start, **prof.to_json()}
     path = write(f"lambda_profile-{args.preset}", data, args.out)
     print(table(prof.means(), list(prof.means()[-1])))
-    print({m: f and round(f["return"], 1) for m, f in data["front_at_limit"].items()})
+    front = {m: f and round(f["return"], 1) for m, f in data["front_at_limit"].items()}
+    print(f"the front's return at the limit, by measure (None: no fixed lambda each side): {front}")
     print(f"wrote {path}")
     print(f"wrote {plot_profile(data, os.path.splitext(path)[0] + '.png')}")
 

@@ -155,10 +155,17 @@ def config_from_args(
         unset = args.lagrange_lr is None and args.algo is None and args.lagrange_init is None
         train = getattr(args, "command", None) == "train"  # a sweep's axes may set lambda
         defaults = not preset or not presets.PRESETS[preset]  # Config's own defaults
-        if train and defaults and unset and not base.lagrange_lr and not base.lagrange_init:
+        fixed_at_zero = not base.learns_multiplier and not base.lagrange_init
+        unset = unset and not _gives_rule(args)
+        if train and unset and fixed_at_zero and defaults:
             notes.append(
                 "note: Config's defaults kept lambda fixed at 0 (plain PPO); pass --lagrange-lr "
                 "for RCPO, or --preset cartpole-seed (the seed's RCPO run)"
+            )
+        elif train and unset and fixed_at_zero and args.preset:
+            notes.append(
+                f"note: preset {preset} keeps lambda fixed at 0 (plain PPO); pass --lagrange-lr "
+                "(or --pid-kp) for RCPO"
             )
     given = _given_fields(args)
     if args.algo is not None:
@@ -193,6 +200,11 @@ def _replace_naming_flags(base: Config, given: dict[str, Any], command: str | No
         prog = f"python -m rcpo_jax {command}" if command else "python -m rcpo_jax"
         flag = "--" + field.replace("_", "-")
         raise UsageError(f"argument {flag}: {rest} (see {prog} --help)") from None
+
+
+def _gives_rule(args: argparse.Namespace) -> bool:
+    """Whether the flags set a multiplier rule of their own (a PID gain)."""
+    return getattr(args, "pid_kp", None) is not None or getattr(args, "pid_kd", None) is not None
 
 
 def _deployed_c_unread(config: Config) -> bool:

@@ -223,15 +223,26 @@ def test_cli_env_without_preset_starts_from_the_envs_preset(capsys):
     )
     assert config == Config.preset("halfcheetah-fast", num_envs=8)
     assert "starting from preset halfcheetah-fast" in capsys.readouterr().err
-    # An explicit preset wins and says nothing; CartPole (Config's defaults) says that its
-    # lambda stays at 0, unless a multiplier flag or --algo is given.
+    # An explicit preset wins (no "starting from"), and says that its lambda stays at 0 as
+    # CartPole (Config's defaults) does, unless a multiplier flag or --algo is given.
     args = parser.parse_args(["train", "--env", "halfcheetah", "--preset", "halfcheetah-seed"])
     assert config_from_args(args) == Config.preset("halfcheetah-seed")
-    assert capsys.readouterr().err == ""
+    assert capsys.readouterr().err == (
+        "note: preset halfcheetah-seed keeps lambda fixed at 0 (plain PPO); pass --lagrange-lr "
+        "(or --pid-kp) for RCPO\n"
+    )
     assert config_from_args(parser.parse_args(["train", "--env", "cartpole"])) == Config()
     assert config_from_args(parser.parse_args(["train"])) == Config()
     assert capsys.readouterr().err.count("lambda fixed at 0 (plain PPO)") == 2
     config_from_args(parser.parse_args(["train", "--lagrange-lr", "0.1"]))
+    config_from_args(parser.parse_args(["train", "--pid-kp", "1"]))  # PID learns lambda too
+    assert capsys.readouterr().err == ""
+    # A named preset whose lambda stays at 0 says so too (halfcheetah-fast: the profiles').
+    config_from_args(parser.parse_args(["train", "--preset", "halfcheetah-fast"]))
+    assert "note: preset halfcheetah-fast keeps lambda fixed at 0 (plain PPO)" in (
+        capsys.readouterr().err
+    )
+    config_from_args(parser.parse_args(["train", "--preset", "cartpole-seed"]))  # RCPO's own
     assert capsys.readouterr().err == ""
     config = config_from_args(parser.parse_args(["train", "--algo", "CUP"]))
     err = capsys.readouterr().err
