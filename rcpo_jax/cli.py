@@ -1,8 +1,8 @@
 """Command line: `python -m rcpo_jax train|sweep|eval|plot|render`, every Config field a flag.
 
-Errors read `error: <field or file>: <what is wrong>; <what to do>` on stderr, with exit
-code 2 for bad input and 1 for a run that failed (divergence, an unreadable run); no
-traceback unless `--debug`.
+Errors read `error: <field or file>: <what is wrong>; <what to do>` on stderr (`error:
+argument --flag: ...` where a flag gave the value), with exit code 2 for bad input and 1
+for a run that failed (divergence, an unreadable run); no traceback unless `--debug`.
 """
 
 from __future__ import annotations
@@ -175,7 +175,7 @@ def config_from_args(
         if changed:
             notes.append(f"note: --algo {args.algo} set {', '.join(changed)}")
         base = base.replace(**entry)
-    config = _replace_naming_flags(base, given, getattr(args, "command", None))
+    config = base.replace(**given)
     if getattr(args, "command", None) == "train" and _deployed_c_unread(config):
         notes.append(
             "note: --constraint-policy deployed: nothing reads the deployed policy's C here "
@@ -186,20 +186,6 @@ def config_from_args(
     for note in notes if said else ():
         print(note, file=sys.stderr)
     return config
-
-
-def _replace_naming_flags(base: Config, given: dict[str, Any], command: str | None) -> Config:
-    """`base.replace(**given)`, whose refusal of a value given as a flag names the flag, as
-    argparse's refusals do (`argument --total-timesteps: must be ...`), with the --help hint."""
-    try:
-        return base.replace(**given)
-    except ValueError as err:
-        field, sep, rest = str(err).partition(": ")
-        if not sep or field not in given or isinstance(err, UsageError):
-            raise
-        prog = f"python -m rcpo_jax {command}" if command else "python -m rcpo_jax"
-        flag = "--" + field.replace("_", "-")
-        raise UsageError(f"argument {flag}: {rest} (see {prog} --help)") from None
 
 
 def _gives_rule(args: argparse.Namespace) -> bool:
@@ -910,13 +896,30 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError, ModuleNotFoundError) as err:
         if debug:
             raise
-        print(f"error: {err}", file=sys.stderr)
+        print(f"error: {_naming_the_flag(err, argv, args)}", file=sys.stderr)
         raise SystemExit(2) from None
     except KeyboardInterrupt:
         if debug:
             raise
         print(_interrupted(args), file=sys.stderr)
         raise SystemExit(130) from None
+
+
+def _naming_the_flag(err: Exception, argv: list[str], args) -> str:
+    """A refusal that names a field or option the user gave as a flag (`total_timesteps: must
+    be ...`, `eval_every: ...`) names the flag as typed, as argparse's own refusals do:
+    `argument --total-timesteps: must be ... (see python -m rcpo_jax train --help)`. A name
+    that came from elsewhere (a --sweep or --grid axis, a saved run) is left as it is."""
+    text = str(err)
+    name, sep, rest = text.partition(": ")
+    if isinstance(err, UsageError) or not sep or not re.fullmatch(r"[a-z][a-z0-9_]*", name):
+        return text
+    flag = "--" + name.replace("_", "-")
+    if not any(a == flag or a.startswith(flag + "=") for a in argv):
+        return text
+    command = getattr(args, "command", None)
+    prog = f"python -m rcpo_jax {command}" if command else "python -m rcpo_jax"
+    return f"argument {flag}: {rest} (see {prog} --help)"
 
 
 def _interrupted(args) -> str:
