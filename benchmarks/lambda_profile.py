@@ -25,8 +25,7 @@ import time
 
 import rcpo_jax
 from benchmarks.common import preset_config, table, write
-from rcpo_jax.config import static_field_names
-from rcpo_jax.lambda_profile import plot_profile
+from rcpo_jax.lambda_profile import check_profile, plot_profile
 
 
 def parse_rule(spec: str) -> tuple[str, dict]:
@@ -64,30 +63,12 @@ def learned_rules(rcpo_lrs, pids, specs=()) -> dict[str, dict] | bool:
 
 def prepare(args: argparse.Namespace):
     """(the Config, the learned rules) from the command line, checked before anything
-    compiles: the preset and `--set` by the Config, `--seeds` and `--lambdas`, and each
-    rule's fields (a misspelt, static or out-of-range field named). ValueError otherwise."""
+    compiles: the preset and `--set` by the Config, the rest by `check_profile` (the
+    seeds, the lambdas, each rule's fields: a misspelt, static or out-of-range field named,
+    a rule that learns nothing). ValueError otherwise."""
     config = preset_config(args)
-    if args.seeds < 1:
-        raise ValueError(f"--seeds: must be a positive integer (got {args.seeds})")
-    if any(not lam >= 0 or lam == float("inf") for lam in args.lambdas):
-        raise ValueError(f"--lambdas: must be finite numbers >= 0 (got {args.lambdas})")
     rules = learned_rules(args.rcpo_lr, args.pid, args.rule)
-    for name, fields in (rules if isinstance(rules, dict) else {}).items():
-        if "seed" in fields:
-            raise ValueError(f"--rule {name}: seed is the profile's own axis (use --seeds)")
-        static = [f for f in fields if f in static_field_names()]
-        if static:
-            raise ValueError(
-                f"--rule {name}: {static[0]} is static (another program), and a rule shares "
-                "the fixed lambdas' program: give it with --set for every member, or run a "
-                "second profile"
-            )
-        try:
-            learns = config.replace(**fields).learns_multiplier
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"--rule {name}: {e}") from None
-        if not learns:
-            raise ValueError(f"--rule {name}: learns nothing (lagrange_lr, pid_kp, pid_kd all 0)")
+    check_profile(config, args.lambdas, seeds=args.seeds, learned=rules)
     return config, rules
 
 

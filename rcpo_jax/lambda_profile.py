@@ -323,6 +323,35 @@ def _rules(config: Config, learned: bool | Mapping[str, Mapping[str, Any]]) -> d
     return out
 
 
+def check_profile(
+    config: Config,
+    lambdas: Sequence[float],
+    *,
+    seeds: int = 3,
+    learned: bool | Mapping[str, Mapping[str, Any]] = True,
+) -> tuple[list[float], dict[str, Config]]:
+    """What `profile` checks before anything compiles (one constraint, the seeds, the
+    lambdas, each learned rule's fields): (the lambdas as floats, each rule's Config), or a
+    ValueError naming what is wrong."""
+    from rcpo_jax.runner import check_config
+
+    check_config(config, "profile")
+    if config.num_costs != 1:
+        raise ValueError(
+            f"env: profile draws one constraint; {config.env!r} has {config.num_costs} "
+            "(sweep its lambdas with rcpo_jax.sweep and plot each constraint instead)"
+        )
+    if not isinstance(seeds, int) or isinstance(seeds, bool) or seeds < 1:
+        raise ValueError(f"seeds: must be a positive integer (got {seeds!r})")
+    lambdas = [float(x) for x in lambdas]
+    if any(not np.isfinite(x) or x < 0 for x in lambdas):
+        raise ValueError(f"lambdas: must be a list of numbers >= 0 (got {lambdas!r})")
+    rules = _rules(config, learned)
+    if not lambdas and not rules:
+        raise ValueError("lambdas: must be a non-empty list of numbers >= 0 without learned rules")
+    return lambdas, rules
+
+
 def profile(
     config: Config,
     lambdas: Sequence[float] = (0.0, 0.01, 0.1, 1.0, 10.0),
@@ -341,22 +370,9 @@ def profile(
     (progress, run_dir, resume, devices, ...).
     """
     from rcpo_jax.evaluation import evaluate
-    from rcpo_jax.runner import check_config, sweep
+    from rcpo_jax.runner import sweep
 
-    check_config(config, "profile")
-    if config.num_costs != 1:
-        raise ValueError(
-            f"env: profile draws one constraint; {config.env!r} has {config.num_costs} "
-            "(sweep its lambdas with rcpo_jax.sweep and plot each constraint instead)"
-        )
-    if not isinstance(seeds, int) or isinstance(seeds, bool) or seeds < 1:
-        raise ValueError(f"seeds: must be a positive integer (got {seeds!r})")
-    lambdas = [float(x) for x in lambdas]
-    if any(not np.isfinite(x) or x < 0 for x in lambdas):
-        raise ValueError(f"lambdas: must be a list of numbers >= 0 (got {lambdas!r})")
-    rules = _rules(config, learned)
-    if not lambdas and not rules:
-        raise ValueError("lambdas: must be a non-empty list of numbers >= 0 without learned rules")
+    lambdas, rules = check_profile(config, lambdas, seeds=seeds, learned=learned)
     fixed = config.replace(**_MULTIPLIER)
     members = [
         ("fixed", fixed.replace(lagrange_init=lam), s) for lam in lambdas for s in range(seeds)

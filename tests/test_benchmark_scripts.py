@@ -401,9 +401,9 @@ def test_lambda_profile_rules_by_their_fields_are_checked_before_any_work():
         ("lagrange_lr", "expected NAME=NUMBER"),
         ("lagrange_lr=true", "expected NAME=NUMBER"),
         ("pid_delta_p_ema_alpha=1.5,lagrange_lr=0.1", "pid_delta_p_ema_alpha: must be in [0, 1)"),
-        ("num_envs=8,lagrange_lr=0.1", "num_envs is static (another program)"),
-        ("seed=3,lagrange_lr=0.1", "seed is the profile's own axis (use --seeds)"),
-        ("gamma=0.9", "learns nothing"),
+        ("num_envs=8,lagrange_lr=0.1", "sets 'num_envs', which is static (another program)"),
+        ("seed=3,lagrange_lr=0.1", "sets 'seed', which the profile sets itself"),
+        ("gamma=0.9", "rule 'gamma=0.9' learns nothing"),
         ("lagrange_lr=0.1,lagrange_lr=0.2", "lagrange_lr given twice"),
     ]:
         with pytest.raises(ValueError, match=re.escape(said)):
@@ -414,7 +414,7 @@ def test_lambda_profile_rules_by_their_fields_are_checked_before_any_work():
     bad = [sys.executable, "-m", "benchmarks.lambda_profile", "--seeds", "0"]
     proc = subprocess.run(bad, capture_output=True, text=True, timeout=60, env=child_env())
     assert proc.returncode == 2 and proc.stderr.strip().splitlines()[-1].endswith(
-        "error: --seeds: must be a positive integer (got 0)"
+        "error: seeds: must be a positive integer (got 0)"
     ), proc.stderr
 
 
