@@ -143,26 +143,26 @@ def config_from_args(
     if saved is not None and preset is None:  # --resume alone continues the saved config
         base = Config.from_dict(saved["config"])
     else:
-        if preset is None and args.env in presets.ENV_DEFAULTS:
+        from_env = preset is None and args.env in presets.ENV_DEFAULTS
+        if from_env:
             preset = presets.ENV_DEFAULTS[args.env]
-            if presets.PRESETS[preset]:  # not Config's own defaults
-                note = f"--env {args.env}: starting from preset {preset}"
-                unset = args.lagrange_lr is None and args.algo is None
-                if not Config.preset(preset).lagrange_lr and unset:
-                    note += " (lagrange_lr 0: lambda stays fixed; pass --lagrange-lr for RCPO)"
-                print(note, file=sys.stderr)
         base = Config.preset(preset) if preset else Config()
-        unset = args.lagrange_lr is None and args.algo is None and args.lagrange_init is None
-        train = getattr(args, "command", None) == "train"  # a sweep's axes may set lambda
         defaults = not preset or not presets.PRESETS[preset]  # Config's own defaults
-        fixed_at_zero = not base.learns_multiplier and not base.lagrange_init
-        unset = unset and not _gives_rule(args)
-        if train and unset and fixed_at_zero and defaults:
+        # Whether lambda stays where it starts: neither the preset nor a flag moves it.
+        fixed = not base.learns_multiplier and not _flags_move_lambda(args)
+        if from_env and not defaults:
+            note = f"--env {args.env}: starting from preset {preset}"
+            if fixed:
+                note += " (lagrange_lr 0: lambda stays fixed; pass --lagrange-lr for RCPO)"
+            print(note, file=sys.stderr)
+        train = getattr(args, "command", None) == "train"  # a sweep's axes may set lambda
+        at_zero = fixed and not base.lagrange_init and args.lagrange_init is None
+        if train and at_zero and defaults:
             notes.append(
                 "note: Config's defaults kept lambda fixed at 0 (plain PPO); pass --lagrange-lr "
                 "for RCPO, or --preset cartpole-seed (the seed's RCPO run)"
             )
-        elif train and unset and fixed_at_zero and args.preset:
+        elif train and at_zero and args.preset:
             notes.append(
                 f"note: preset {preset} keeps lambda fixed at 0 (plain PPO); pass --lagrange-lr "
                 "(or --pid-kp) for RCPO"
@@ -188,9 +188,11 @@ def config_from_args(
     return config
 
 
-def _gives_rule(args: argparse.Namespace) -> bool:
-    """Whether the flags set a multiplier rule of their own (a PID gain)."""
-    return getattr(args, "pid_kp", None) is not None or getattr(args, "pid_kd", None) is not None
+def _flags_move_lambda(args: argparse.Namespace) -> bool:
+    """Whether the flags give the multiplier a rule of their own: --algo, --lagrange-lr or a
+    PID gain (whatever its value: a flag given is the user's choice, and says nothing)."""
+    rule = ("lagrange_lr", "pid_kp", "pid_kd")
+    return args.algo is not None or any(getattr(args, f, None) is not None for f in rule)
 
 
 def _deployed_c_unread(config: Config) -> bool:

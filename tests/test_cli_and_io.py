@@ -223,6 +223,9 @@ def test_cli_env_without_preset_starts_from_the_envs_preset(capsys):
     )
     assert config == Config.preset("halfcheetah-fast", num_envs=8)
     assert "starting from preset halfcheetah-fast" in capsys.readouterr().err
+    config_from_args(parser.parse_args(["train", "--env", "halfcheetah", "--pid-kp", "1"]))
+    err = capsys.readouterr().err  # a PID gain moves lambda: no "stays fixed"
+    assert "starting from preset halfcheetah-fast" in err and "stays fixed" not in err
     # An explicit preset wins (no "starting from"), and says that its lambda stays at 0 as
     # CartPole (Config's defaults) does, unless a multiplier flag or --algo is given.
     args = parser.parse_args(["train", "--env", "halfcheetah", "--preset", "halfcheetah-seed"])
