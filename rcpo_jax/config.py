@@ -308,6 +308,13 @@ class Config:
         "0 keeps lambda fixed",
         NON_NEGATIVE,
     )
+    lagrange_lr_final: float | tuple[float, ...] = _per_constraint(
+        1.0,
+        "the multiplier rate's schedule: K_i = lagrange_lr at the first update moves linearly "
+        "to lagrange_lr * lagrange_lr_final at the run's end (1 = constant, RCPO's; 0 = a rate "
+        "annealed to 0 as anneal_lr anneals the policy's; above 1 = a rate that grows)",
+        NON_NEGATIVE,
+    )
     lagrange_init: float | tuple[float, ...] = _per_constraint(
         0.0,
         "initial Lagrange multiplier lambda (OmniSafe lagrangian_multiplier_init)",
@@ -523,6 +530,7 @@ class HyperParams:
     critic_lr: Any
     cost_critic_lr: Any
     lagrange_lr: Any
+    lagrange_lr_final: Any
     lagrange_init: Any
     cost_limit: Any
     pid_kp: Any

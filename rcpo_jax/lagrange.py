@@ -10,19 +10,20 @@ The rule is the PID Lagrangian (Stooke, Achiam and Abbeel, ICML 2020), of which 
 projected ascent is the integral-only case. Per update, with the estimate C_k and
 e_k = C_k - alpha:
 
-    I_k = max(0, I_{k-1} + K_i e_k),  I_0 = lagrange_init
+    I_k = max(0, I_{k-1} + K_i(k) e_k),  I_0 = lagrange_init
     P_k = K_p * ema_p(e)_k,           ema_p(x)_k = a_p ema_p(x)_{k-1} + (1 - a_p) x_k
     D_k = K_d * max(0, ema_d(C)_k - ema_d(C)_{k-d_delay})   (the same EMA, factor a_d)
     lambda_k = clip(I_k + P_k + D_k, 0, lagrange_max)
 
-K_i is `lagrange_lr`, K_p `pid_kp`, K_d `pid_kd`, a_p and a_d the two EMA factors, as in
-OmniSafe's PIDLagrangian (both EMAs start at 0, the delayed values too). With K_p = K_d = 0
-(the defaults) lambda_k = I_k, RCPO's `lambda <- max(0, lambda + lr (C - alpha))`, and a
-fixed multiplier (K_i = 0) never moves, not even for a non-finite C. An update without an
-estimate (no finished episode) leaves the whole state untouched.
+K_i(k) is `lagrange_lr` times the schedule `1 + (lagrange_lr_final - 1) k / num_updates` (k
+from 0: constant by default, RCPO's), K_p `pid_kp`, K_d `pid_kd`, a_p and a_d the two EMA
+factors, as in OmniSafe's PIDLagrangian (both EMAs start at 0, the delayed values too).
+With K_p = K_d = 0 (the defaults) lambda_k = I_k, RCPO's `lambda <- max(0, lambda + lr (C -
+alpha))`, and a fixed multiplier (K_i = 0) never moves, not even for a non-finite C. An
+update without an estimate (no finished episode) leaves the whole state untouched.
 
 With optimizer 'adam' the integral term is instead one Adam step (PyTorch's defaults: betas
-0.9 and 0.999, eps 1e-8, bias-corrected) on the loss `-I e_k` with learning rate K_i, then
+0.9 and 0.999, eps 1e-8, bias-corrected) on the loss `-I e_k` with learning rate K_i(k), then
 clamped to [0, lagrange_max]: OmniSafe's `Lagrange` with `lambda_optimizer: Adam`, whose step
 is about K_i whatever the error's size (its units: an episode's cost sum there, a per-step
 average here, and the same step).
@@ -183,16 +184,26 @@ def multiplier_step(
     return jnp.where(has_estimate & (lagrange_lr > 0), stepped, multiplier)
 
 
-def adam_step(state: LagrangeState, constraint: jax.Array, hp) -> LagrangeState:
-    """One Adam step of the integral term on the loss `-I (C - cost_limit)`, clamped to
-    [0, lagrange_max] (OmniSafe's `Lagrange.update_lagrange_multiplier` with Adam)."""
+def adam_step(
+    state: LagrangeState, constraint: jax.Array, hp, lagrange_lr: jax.Array
+) -> LagrangeState:
+    """One Adam step of size `lagrange_lr` of the integral term on the loss
+    `-I (C - cost_limit)`, clamped to [0, lagrange_max] (OmniSafe's
+    `Lagrange.update_lagrange_multiplier` with Adam)."""
     grad = -(constraint - hp.cost_limit)
     mu = _ADAM_B1 * state.adam_mu + (1.0 - _ADAM_B1) * grad
     nu = _ADAM_B2 * state.adam_nu + (1.0 - _ADAM_B2) * grad**2
     count = state.adam_count + 1.0
     step = (mu / (1.0 - _ADAM_B1**count)) / (jnp.sqrt(nu / (1.0 - _ADAM_B2**count)) + _ADAM_EPS)
-    integral = jnp.clip(state.integral - hp.lagrange_lr * step, 0.0, hp.lagrange_max)
+    integral = jnp.clip(state.integral - lagrange_lr * step, 0.0, hp.lagrange_max)
     return state.replace(integral=integral, adam_mu=mu, adam_nu=nu, adam_count=count)
+
+
+def scheduled_rate(hp, progress: jax.Array | float) -> jax.Array:
+    """K_i at `progress` (update index / number of updates): `lagrange_lr` moving linearly to
+    `lagrange_lr * lagrange_lr_final` at the run's end (exactly `lagrange_lr` throughout for
+    the default factor 1: `x * 1.0` is `x`)."""
+    return hp.lagrange_lr * (1.0 + (hp.lagrange_lr_final - 1.0) * progress)
 
 
 def pid_step(
@@ -201,17 +212,20 @@ def pid_step(
     has_estimate: jax.Array,
     hp,
     optimizer: str = "sgd",
+    progress: jax.Array | float = 0.0,
 ):
-    """One PID Lagrangian step from the estimate C (see the module docstring)."""
+    """One PID Lagrangian step from the estimate C (see the module docstring); `progress` is
+    the update's index over the run's number of updates, where the rate's schedule is."""
     error = constraint - hp.cost_limit
+    lagrange_lr = scheduled_rate(hp, progress)
     if optimizer == "sgd":
         integral = multiplier_step(
-            state.integral, constraint, hp.cost_limit, hp.lagrange_lr, has_estimate
+            state.integral, constraint, hp.cost_limit, lagrange_lr, has_estimate
         )
         moved = state.replace(integral=integral)
     elif optimizer == "adam":
-        stepped = adam_step(state, constraint, hp)
-        moving = has_estimate & (hp.lagrange_lr > 0)
+        stepped = adam_step(state, constraint, hp, lagrange_lr)
+        moving = has_estimate & (lagrange_lr > 0)
         moved = jax.tree.map(lambda new, old: jnp.where(moving, new, old), stepped, state)
     else:
         raise ValueError(f"lagrange_optimizer: must be one of {OPTIMIZERS} (got {optimizer!r})")
@@ -231,10 +245,17 @@ def pid_step(
     return jax.tree.map(lambda new, old: jnp.where(has_estimate, new, old), stepped, state)
 
 
-def update(state: LagrangeState, est: Estimate, hp, optimizer: str = "sgd") -> LagrangeState:
+def update(
+    state: LagrangeState,
+    est: Estimate,
+    hp,
+    optimizer: str = "sgd",
+    progress: jax.Array | float = 0.0,
+) -> LagrangeState:
     """One multiplier update from a rollout's constraint estimate (`estimate(samples, kind)`);
-    `optimizer` (static) is how the integral term moves, one of OPTIMIZERS."""
-    return pid_step(state, est.constraint, est.has_estimate, hp, optimizer)
+    `optimizer` (static) is how the integral term moves, one of OPTIMIZERS; `progress` the
+    update's index over the run's number of updates (the rate's schedule)."""
+    return pid_step(state, est.constraint, est.has_estimate, hp, optimizer, progress)
 
 
 def excess(est: Estimate, cost_limit: jax.Array) -> jax.Array:

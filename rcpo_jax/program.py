@@ -369,7 +369,10 @@ def make_program(
             discrete,
         )
         learner, info = update(state.learner, batch, update_key, hp, constraint)
-        multiplier = lagrange.update(state.lagrange, estimate, hp, config.lagrange_optimizer)
+        progress = state.update / config.num_updates  # the multiplier rate's schedule
+        multiplier = lagrange.update(
+            state.lagrange, estimate, hp, config.lagrange_optimizer, progress
+        )
         stats = state.obs_stats
         if config.normalize_observations:
             stats = normalize.update(stats, traj.obs)

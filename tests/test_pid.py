@@ -22,6 +22,7 @@ SMALL = Config(total_timesteps=8 * 32 * 12, num_envs=8, num_steps=32)
 class HP:
     cost_limit: float = 0.25
     lagrange_lr: float = 0.1
+    lagrange_lr_final: float = 1.0
     lagrange_init: float = 0.5
     pid_kp: float = 0.0
     pid_kd: float = 0.0
@@ -158,6 +159,36 @@ def test_adams_first_step_is_its_learning_rate_whatever_the_error():
     assert run_adam(fixed, [float("nan"), float("inf"), None]) == [0.5, 0.5, 0.5]
 
 
+def test_the_rate_schedule_by_hand():
+    # K_i = 0.1 (1 + (0.5 - 1) k / N): at progress 0, 0.5 and 1 the rates are 0.1, 0.075, 0.05.
+    hp = HP(lagrange_lr=0.1, lagrange_lr_final=0.5, lagrange_init=0.5)
+    state = lagrange.init(hp, 1)
+    expected = 0.5
+    for progress, rate in ((0.0, 0.1), (0.5, 0.075), (1.0, 0.05)):
+        state = lagrange.pid_step(state, jnp.float32(1.25), jnp.bool_(True), hp, "sgd", progress)
+        expected += rate * (1.25 - 0.25)
+        assert float(state.multiplier) == pytest.approx(expected, rel=1e-6)
+    # Adam's step is the scheduled rate too: its first step is the rate whatever the error.
+    adam = HP(cost_limit=0.0, lagrange_lr=0.04, lagrange_lr_final=0.0, lagrange_init=0.001)
+    state = lagrange.pid_step(lagrange.init(adam, 1), jnp.float32(3.0), jnp.bool_(True), adam,
+                              "adam", 0.75)  # fmt: skip
+    assert float(state.multiplier) == pytest.approx(0.001 + 0.04 * 0.25, abs=2e-6)
+
+
+@pytest.mark.parametrize("final", [0.0, 3.0])
+def test_the_rate_schedule_over_a_run_matches_a_loop_over_its_estimates(final):
+    config = SMALL.replace(lagrange_lr=0.05, lagrange_lr_final=final, lagrange_init=0.2)
+    metrics = rcpo_jax.train(config).metrics
+    lam, alpha, n = 0.2, config.effective_cost_limit, config.num_updates
+    expected = []
+    for k, c in enumerate(metrics["constraint"]):
+        if not np.isnan(c):  # an update without a finished episode leaves lambda
+            lam = max(0.0, lam + 0.05 * (1 + (final - 1) * k / n) * (c - alpha))
+        expected.append(lam)
+    assert len(set(np.round(expected, 6))) > 5  # lambda moved
+    np.testing.assert_allclose(metrics["lagrange_multiplier"], expected, rtol=1e-5, atol=1e-6)
+
+
 def test_violated_constraint_raises_only_its_own_multiplier():
     hp = HP(cost_limit=jnp.array([0.25, 0.025]), lagrange_lr=jnp.array([0.1, 0.1]),
             lagrange_init=jnp.array([1.0, 1.0]))  # fmt: skip
@@ -168,7 +199,7 @@ def test_violated_constraint_raises_only_its_own_multiplier():
     np.testing.assert_allclose(lagrange.penalty(state, cost), [[1.025 * 2 + 0.9975 * 3]], rtol=1e-6)
 
 
-def rcpo_only(state, constraint, has_estimate, hp, optimizer="sgd"):
+def rcpo_only(state, constraint, has_estimate, hp, optimizer="sgd", progress=0.0):
     """The rule before the PID family: projected ascent on lambda (the seed's)."""
     lam = lagrange.multiplier_step(
         state.multiplier, constraint, hp.cost_limit, hp.lagrange_lr, has_estimate
@@ -227,6 +258,7 @@ def test_a_sweep_over_gains_and_limits_compiles_once():
             pid_kp=[0.5, 1.0],
             pid_kd=[0.0, 0.2],
             pid_delta_p_ema_alpha=[0.9, 0.5],
+            lagrange_lr_final=[0.0, 2.0],
             cost_limit=[(-1.5, 0.02), (0.0, 0.2)],
             lagrange_max=[5.0, float("inf")],
         )
@@ -246,6 +278,7 @@ def test_a_sweep_over_gains_and_limits_compiles_once():
         ),
         (dict(lagrange_lr=(0.1, 0.2)), "lagrange_lr: must be one number ('cartpole' has one"),
         (dict(pid_kp=-1.0), "pid_kp: must be >= 0"),
+        (dict(lagrange_lr_final=-0.5), "lagrange_lr_final: must be >= 0"),
         (dict(pid_delta_p_ema_alpha=1.0), "pid_delta_p_ema_alpha: must be in [0, 1)"),
         (dict(lagrange_max=0.0), "lagrange_max: must be > 0"),
         (dict(pid_d_delay=0), "pid_d_delay: must be a positive integer"),
