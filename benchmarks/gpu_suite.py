@@ -150,6 +150,40 @@ SECTIONS = {
         " --rule lagrange_lr=0.1,pid_kp=3,pid_delta_p_ema_alpha=0",
         None, 240, 0.6,
     ),
+    # Issue 26, the multiplier rate's schedule (lagrange_lr_final): the best rule so far
+    # (K_i 0.05 K_p 1, no smoothing: 95.9% and 95.3% of the front on an H100, 2026-12-23)
+    # beside a rate that falls to 0 from 0.1 and from 0.2, one that grows from 0.02 to 0.1,
+    # and RCPO's rate alone falling from 0.1; 3 seeds, fine front (152 s for 48 members).
+    "profile_schedule": (
+        f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS}"
+        " --rule lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.1,lagrange_lr_final=0,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.02,lagrange_lr_final=5,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.2,lagrange_lr_final=0,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.1,lagrange_lr_final=0",
+        None, 240, 0.6,
+    ),
+    # The growing rate came nearest (0.02 to 0.1: 98.6% of the front at the limit on an H200,
+    # 2026-12-23): again in another program, beside rates growing 0.02 to 0.2 and 0.01 to
+    # 0.1, 0.03 to 0.09, and RCPO's rate alone growing 0.02 to 0.1.
+    "profile_rise": (
+        f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS}"
+        " --rule lagrange_lr=0.02,lagrange_lr_final=5,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.02,lagrange_lr_final=10,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.01,lagrange_lr_final=10,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.03,lagrange_lr_final=3,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.02,lagrange_lr_final=5",
+        None, 240, 0.6,
+    ),
+    # The two best growing rates and the constant one with 6 seeds (84 members, 222 s of wall
+    # on an H200, 2026-12-23: run directly, as this line).
+    "profile_rise_6": (
+        f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS} --seeds 6"
+        " --rule lagrange_lr=0.02,lagrange_lr_final=5,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.03,lagrange_lr_final=3,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0",
+        None, 300, 0.8,
+    ),
     "profile": (
         "lambda_profile --preset halfcheetah-fast --lambdas 0 0.1 0.3 1 3 10 --rcpo-lr 0.02",
         None, 150, 0.4,
@@ -196,7 +230,9 @@ SECTIONS = {
     ),
     # Ant's 1, 8 and 32 took 480 s of a 480 s call on a fresh H100 (compiles 34 to 46 s raw,
     # 62 to 69 s training), and its 128 alone did not finish in 255 s (2026-12-23): ask for
-    # it alone with most of a call. Humanoid, heavier still, in two halves.
+    # it alone with most of a call (on an H200 it took 258 s, 2026-12-23). Humanoid, heavier
+    # still: its 1 and 8 took 497 s on an H200, 404 s of them the four compiles, and 32 alone
+    # did not finish in 370 s (2026-12-23), so 32 and 128 get a call each.
     "rates_ant_128": (
         "throughput --sections env_sizes --raw-layout sweep --velocity-names ant_velocity"
         " --members 128", None, 400, 1.0,
@@ -204,9 +240,9 @@ SECTIONS = {
     **{
         f"rates_humanoid_{'_'.join(sizes)}": (
             "throughput --sections env_sizes --raw-layout sweep --velocity-names"
-            f" humanoid_velocity --members {' '.join(sizes)}", None, 400, 1.0,
+            f" humanoid_velocity --members {' '.join(sizes)}", None, minimum, 1.0,
         )
-        for sizes in (("1", "8"), ("32", "128"))
+        for sizes, minimum in ((("1", "8"), 480), (("32",), 500), (("128",), 540))
     },
     # Issue 28: Brax PPO on Brax's env of the same name beside this library's single run and
     # sweep of 8 x 256 at the same total batch (halfcheetah's is the throughput section's).
