@@ -187,6 +187,11 @@ def test_the_rate_schedule_over_a_run_matches_a_loop_over_its_estimates(final):
         expected.append(lam)
     assert len(set(np.round(expected, 6))) > 5  # lambda moved
     np.testing.assert_allclose(metrics["lagrange_multiplier"], expected, rtol=1e-5, atol=1e-6)
+    if final == 0.0:  # the schedule reads the run's update count, not the chunk's
+        chunked = rcpo_jax.train(config, chunk_updates=5).metrics
+        np.testing.assert_array_equal(
+            chunked["lagrange_multiplier"], metrics["lagrange_multiplier"]
+        )
 
 
 def test_violated_constraint_raises_only_its_own_multiplier():
