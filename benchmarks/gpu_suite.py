@@ -231,7 +231,7 @@ SECTIONS = {
     # Ant's 1, 8 and 32 took 480 s of a 480 s call on a fresh H100 (compiles 34 to 46 s raw,
     # 62 to 69 s training), and its 128 alone did not finish in 255 s (2026-12-23): ask for
     # it alone with most of a call (on an H200 it took 258 s, 2026-12-23). Humanoid, heavier
-    # still: its 1 and 8 took 497 s on an H200, 404 s of them the four compiles, and 32 alone
+    # still: its 1 and 8 took 497 s on an H200, 403 s of them the four compiles, and 32 alone
     # did not finish in 370 s (2026-12-23), so 32 and 128 get a call each.
     "rates_ant_128": (
         "throughput --sections env_sizes --raw-layout sweep --velocity-names ant_velocity"

@@ -19,6 +19,7 @@ benchmarks/results/.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import time
@@ -38,14 +39,25 @@ def parse_rule(spec: str) -> tuple[str, dict]:
         except json.JSONDecodeError:
             value = None
         if not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise ValueError(
-                f"--rule: expected NAME=NUMBER[,NAME=NUMBER...] of traced Config fields, "
-                f"e.g. lagrange_lr=0.05,pid_kp=1 (got {spec!r})"
-            )
+            raise ValueError(_not_a_number(name.strip() if sep else "", text, spec))
         if name.strip() in fields:
             raise ValueError(f"--rule: {name.strip()} given twice (in {spec!r})")
         fields[name.strip()] = value
     return " ".join(f"{k}={v:g}" for k, v in fields.items()), fields
+
+
+def _not_a_number(name: str, text: str, spec: str) -> str:
+    """The refusal of a --rule part whose value is no number: the Config's own (naming the
+    field and what it takes) where NAME is a field, else the form --rule expects."""
+    if name in {f.name for f in dataclasses.fields(rcpo_jax.Config)}:
+        try:
+            rcpo_jax.Config(**{name: text})
+        except ValueError as err:
+            return f"--rule: {err} (in {spec!r})"
+    return (
+        "--rule: expected NAME=NUMBER[,NAME=NUMBER...] of traced Config fields, "
+        f"e.g. lagrange_lr=0.05,pid_kp=1 (got {spec!r})"
+    )
 
 
 def learned_rules(rcpo_lrs, pids, specs=()) -> dict[str, dict] | bool:

@@ -256,15 +256,26 @@ def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[
         if name in axes:
             raise ValueError(f"{name}: given twice (in {flag} {spec!r})")
         cast = field_type(name)
-        try:
-            if name in per_constraint_field_names():  # a vector value is a:b (one per constraint)
-                axes[name] = [per_constraint_value(v) for v in values.split(",")]
-            else:
-                axes[name] = [cast(v) for v in values.split(",")]
-        except ValueError:
-            msg = f"{name}: {flag} values must be {cast.__name__}s (got {values!r})"
-            raise ValueError(msg) from None
+        if name in per_constraint_field_names():  # a vector value is a:b (one per constraint)
+            cast = per_constraint_value
+        parsed = []
+        for value in values.split(","):
+            try:
+                parsed.append(cast(value))
+            except ValueError:
+                msg = f"{name}: {flag} values must be {field_type(name).__name__}s"
+                raise ValueError(f"{msg} (got {values!r}){_what_it_takes(name, value)}") from None
+        axes[name] = parsed
     return axes
+
+
+def _what_it_takes(name: str, value: str) -> str:
+    """': <the Config's refusal of `value`>' (so the field's allowed values), or nothing."""
+    try:
+        Config(**{name: value})
+    except (TypeError, ValueError) as err:
+        return f": {str(err).removeprefix(name + ': ')}"
+    return ""
 
 
 def combine_axes(
@@ -919,6 +930,9 @@ def _naming_the_flag(err: Exception, argv: list[str], args) -> str:
     flag = "--" + name.replace("_", "-")
     if not any(a == flag or a.startswith(flag + "=") for a in argv):
         return text
+    axes = [*(getattr(args, "sweep", None) or ()), *(getattr(args, "grid", None) or ())]
+    if any(spec.partition("=")[0].strip().replace("-", "_") == name for spec in axes):
+        return text  # typed as a flag and as an axis: the axis' refusal names the field
     command = getattr(args, "command", None)
     prog = f"python -m rcpo_jax {command}" if command else "python -m rcpo_jax"
     return f"argument {flag}: {rest} (see {prog} --help)"

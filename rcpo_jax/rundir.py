@@ -104,6 +104,14 @@ def _extension(saved: dict[str, Any], current: dict[str, Any]) -> str | None:
             "schedule of the updates already run depends on it (a run meant to be extended "
             "starts with anneal_lr=False, --no-anneal-lr)"
         )
+    axis = (saved.get("axes") or {}).get("lagrange_lr_final", [])
+    finals = [old.get("lagrange_lr_final", 1.0), *axis]  # a number or one per constraint each
+    if any(np.any(np.asarray(v, dtype=float) != 1.0) for v in finals):
+        return (
+            "total_timesteps cannot change on resume with lagrange_lr_final other than 1: the "
+            "multiplier rate's schedule of the updates already run depends on it (a run meant "
+            "to be extended keeps lagrange_lr_final=1)"
+        )
     return None
 
 

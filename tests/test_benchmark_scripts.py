@@ -397,9 +397,12 @@ def test_lambda_profile_rules_by_their_fields_are_checked_before_any_work():
     }  # fmt: skip
     for bad, said in [
         ("lagrange_lr=0.05,pid_kpp=1", "pid_kpp: not a Config field; did you mean pid_kp"),
-        ("lagrange_lr=fast", "expected NAME=NUMBER"),
+        ("lagrange_lr=fast", "lagrange_lr: must be a finite number, >= 0 (got 'fast')"),
+        ("lagrange_lr_final=1:2", "lagrange_lr_final: must be a finite number, >= 0"),
+        ("lagrange_lr=", "lagrange_lr: must be a finite number, >= 0 (got '')"),
         ("lagrange_lr", "expected NAME=NUMBER"),
-        ("lagrange_lr=true", "expected NAME=NUMBER"),
+        ("lagrang_lr=fast", "expected NAME=NUMBER"),
+        ("lagrange_lr=true", "lagrange_lr: must be a finite number, >= 0 (got 'true')"),
         ("pid_delta_p_ema_alpha=1.5,lagrange_lr=0.1", "pid_delta_p_ema_alpha: must be in [0, 1)"),
         ("num_envs=8,lagrange_lr=0.1", "sets 'num_envs', which is static (another program)"),
         ("seed=3,lagrange_lr=0.1", "sets 'seed', which the profile sets itself"),

@@ -202,6 +202,19 @@ def test_extending_a_finished_run_continues_it(tmp_path):
     with pytest.raises(ConfigMismatchError, match="anneal_lr=True"):
         rcpo_jax.train(SMALL.replace(total_timesteps=SMALL.total_timesteps * 2),
                        run_dir=annealed, resume=True)  # fmt: skip
+    # So with a scheduled multiplier rate, in the config or on a sweep's axis.
+    for name, fields, axes in (
+        ("scheduled", dict(lagrange_lr=0.1, lagrange_lr_final=0.0), {}),
+        ("swept", dict(lagrange_lr=0.1), dict(lagrange_lr_final=[1.0, 3.0])),
+    ):
+        short = config.replace(**fields)
+        run = str(tmp_path / name)
+        (rcpo_jax.sweep(short, run_dir=run, **axes) if axes else
+         rcpo_jax.train(short, run_dir=run))  # fmt: skip
+        longer = short.replace(total_timesteps=short.total_timesteps * 2)
+        with pytest.raises(ConfigMismatchError, match="lagrange_lr_final other than 1"):
+            (rcpo_jax.sweep(longer, run_dir=run, resume=True, **axes) if axes else
+             rcpo_jax.train(longer, run_dir=run, resume=True))  # fmt: skip
 
 
 @pytest.mark.timeout(300)
@@ -334,7 +347,17 @@ def bad_inputs(r):
         (["sweep", "--sweep", "seed=0,1", "--sweep", "gamma=0.9"], 2, "same length"),
         (["sweep", "--sweep", "gamma"], 2, "--sweep: expected NAME=V1,V2"),
         (["sweep", "--sweep", "gama=0.9,0.99"], 2, "gama: not a Config field"),
-        (["sweep", "--sweep", "gamma=a,b"], 2, "gamma: --sweep values must be floats"),
+        (
+            ["sweep", "--sweep", "gamma=0.9,b"],
+            2,
+            "gamma: --sweep values must be floats (got '0.9,b'): must be a finite number, in "
+            "(0, 1] (got 'b')",
+        ),
+        (
+            ["sweep", "--total-timesteps", "4096", "--sweep", "total_timesteps=2048,4096"],
+            2,
+            "error: total_timesteps: is a static field",  # the axis', not the flag's
+        ),
         (["sweep"], 2, "--sweep/--grid: give at least one axis"),
         (["sweep", "--sweep", "seed=0", "--grid", "seed=1,2"], 2, "seed: is both"),
         (["sweep", "--grid", "seed=0,0"], 2, "seed: a grid axis repeats 0"),
