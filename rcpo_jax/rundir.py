@@ -81,10 +81,19 @@ def _describe(config: Config, axes: dict | None) -> dict[str, Any]:
     return {"config": config.to_dict(), "axes": axes}
 
 
+def _declared_defaults(names: set[str]) -> dict[str, Any]:
+    """The Config's declared defaults of `names`, as `Config.to_dict` writes them."""
+    declared = Config().to_dict()
+    return {name: declared[name] for name in names if name in declared}
+
+
 def config_differences(saved: dict[str, Any], current: dict[str, Any]) -> list[str]:
     """Field-by-field differences between two `_describe` dicts, as readable lines."""
     lines = []
     saved_cfg, current_cfg = saved["config"], current["config"]
+    # A field the saved run's version did not have yet ran as its default (a field is added
+    # with the default that keeps the old behaviour), so such a run resumes.
+    saved_cfg = {**_declared_defaults(set(current_cfg) - set(saved_cfg)), **saved_cfg}
     for name in sorted(set(saved_cfg) | set(current_cfg)):
         if saved_cfg.get(name) != current_cfg.get(name):
             lines.append(f"{name}: saved {saved_cfg.get(name)!r}, now {current_cfg.get(name)!r}")

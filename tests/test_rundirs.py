@@ -217,6 +217,21 @@ def test_extending_a_finished_run_continues_it(tmp_path):
              rcpo_jax.train(longer, run_dir=run, resume=True))  # fmt: skip
 
 
+def test_a_run_saved_before_a_field_existed_resumes_as_its_default(tmp_path):
+    config = SMALL.replace(anneal_lr=False, total_timesteps=8 * 32 * 4)
+    run_dir = str(tmp_path / "run")
+    rcpo_jax.train(config, chunk_updates=2, run_dir=run_dir)
+    path = os.path.join(run_dir, "config.json")
+    saved = json.load(open(path))
+    del saved["config"]["lagrange_lr_final"]  # as a version without the field wrote it
+    json.dump(saved, open(path, "w"))
+    longer = config.replace(total_timesteps=8 * 32 * 6)
+    extended = rcpo_jax.train(longer, chunk_updates=2, run_dir=run_dir, resume=True)
+    assert_same_run(rcpo_jax.train(longer, chunk_updates=2), extended)
+    with pytest.raises(ConfigMismatchError, match="lagrange_lr_final: saved 1.0, now 0.5"):
+        rcpo_jax.train(longer.replace(lagrange_lr_final=0.5), run_dir=run_dir, resume=True)
+
+
 @pytest.mark.timeout(300)
 def _started_until_a_checkpoint(cmd, run_dir, cwd, **popen):
     """`cmd` started, returned once its run directory holds a finished checkpoint (or it
