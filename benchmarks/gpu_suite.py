@@ -184,6 +184,18 @@ SECTIONS = {
         " --rule lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0",
         None, 300, 0.8,
     ),
+    # The growing rates with PPO-Lag's cost critic (its critics' targets do not move with
+    # lambda): 103% and 101% of the penalized front on the CPU, 1 seed (2026-12-23). The cost
+    # critic's own fine front and the rules in one program, 3 seeds (a cost critic per member:
+    # somewhat more than profile_rise's 110 s on an H200).
+    "profile_lag_rise": (
+        f"lambda_profile --preset halfcheetah-fast --set advantage=cost_critic"
+        f" --lambdas {FINE_LAMBDAS}"
+        " --rule lagrange_lr=0.02,lagrange_lr_final=5,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.03,lagrange_lr_final=3,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0 --rule lagrange_lr=0.02",
+        None, 240, 0.6,
+    ),
     "profile": (
         "lambda_profile --preset halfcheetah-fast --lambdas 0 0.1 0.3 1 3 10 --rcpo-lr 0.02",
         None, 150, 0.4,
