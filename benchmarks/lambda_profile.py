@@ -19,13 +19,13 @@ benchmarks/results/.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import time
 
 import rcpo_jax
 from benchmarks.common import preset_config, table, write
+from rcpo_jax.config import field_names, refusal
 from rcpo_jax.lambda_profile import check_profile, plot_profile
 
 
@@ -49,11 +49,9 @@ def parse_rule(spec: str) -> tuple[str, dict]:
 def _not_a_number(name: str, text: str, spec: str) -> str:
     """The refusal of a --rule part whose value is no number: the Config's own (naming the
     field and what it takes) where NAME is a field, else the form --rule expects."""
-    if name in {f.name for f in dataclasses.fields(rcpo_jax.Config)}:
-        try:
-            rcpo_jax.Config(**{name: text})
-        except ValueError as err:
-            return f"--rule: {err} (in {spec!r})"
+    why = refusal(name, text) if name in field_names() else None
+    if why:
+        return f"--rule: {why} (in {spec!r})"
     return (
         "--rule: expected NAME=NUMBER[,NAME=NUMBER...] of traced Config fields, "
         f"e.g. lagrange_lr=0.05,pid_kp=1 (got {spec!r})"

@@ -28,6 +28,7 @@ from rcpo_jax.config import (
     field_names,
     field_type,
     per_constraint_field_names,
+    refusal,
     static_field_names,
 )
 from rcpo_jax.evaluation import limit_verdict
@@ -255,27 +256,20 @@ def parse_axes(specs: list[str], config: Config, flag: str = "--sweep") -> dict[
             raise ValueError(f"{name}: not a Config field (in {flag} {spec!r}){near}")
         if name in axes:
             raise ValueError(f"{name}: given twice (in {flag} {spec!r})")
-        cast = field_type(name)
-        if name in per_constraint_field_names():  # a vector value is a:b (one per constraint)
-            cast = per_constraint_value
+        kind = field_type(name)
+        # a vector value is a:b (one per constraint)
+        cast = per_constraint_value if name in per_constraint_field_names() else kind
         parsed = []
         for value in values.split(","):
             try:
                 parsed.append(cast(value))
             except ValueError:
-                msg = f"{name}: {flag} values must be {field_type(name).__name__}s"
-                raise ValueError(f"{msg} (got {values!r}){_what_it_takes(name, value)}") from None
+                why = refusal(name, value)  # what the field takes
+                takes = f": {why.removeprefix(name + ': ')}" if why else ""
+                msg = f"{name}: {flag} values must be {kind.__name__}s (got {values!r}){takes}"
+                raise ValueError(msg) from None
         axes[name] = parsed
     return axes
-
-
-def _what_it_takes(name: str, value: str) -> str:
-    """': <the Config's refusal of `value`>' (so the field's allowed values), or nothing."""
-    try:
-        Config(**{name: value})
-    except (TypeError, ValueError) as err:
-        return f": {str(err).removeprefix(name + ': ')}"
-    return ""
 
 
 def combine_axes(

@@ -559,6 +559,17 @@ def field_names() -> list[str]:
     return [f.name for f in dataclasses.fields(Config)]
 
 
+def refusal(name: str, value: Any) -> str | None:
+    """The Config's refusal of `value` for the field `name` (`name: must be ... (got ...)`:
+    what the field takes), or None where it takes it (the CLI's and the benchmarks' message
+    for a value given as text that is no number)."""
+    try:
+        Config(**{name: value})
+    except (TypeError, ValueError) as err:
+        return str(err)
+    return None
+
+
 class UnknownFieldError(ValueError, TypeError):
     """A keyword that is not a Config field (also a TypeError, as Python's own would be)."""
 
