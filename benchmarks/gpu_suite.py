@@ -196,6 +196,16 @@ SECTIONS = {
         " --rule lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0 --rule lagrange_lr=0.02",
         None, 240, 0.6,
     ),
+    # The same with 6 seeds (the penalized growing rate's 3-seed runs moved 2.9 points between
+    # programs, 2026-12-23): the two growing rates, the constant one and PPO-Lag's own rule.
+    "profile_lag_rise_6": (
+        f"lambda_profile --preset halfcheetah-fast --set advantage=cost_critic"
+        f" --lambdas {FINE_LAMBDAS} --seeds 6"
+        " --rule lagrange_lr=0.02,lagrange_lr_final=5,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.03,lagrange_lr_final=3,pid_kp=1,pid_delta_p_ema_alpha=0"
+        " --rule lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0 --rule lagrange_lr=0.02",
+        None, 300, 0.8,
+    ),
     "profile": (
         "lambda_profile --preset halfcheetah-fast --lambdas 0 0.1 0.3 1 3 10 --rcpo-lr 0.02",
         None, 150, 0.4,
