@@ -688,6 +688,56 @@ def foreign_defaults_note(config: Config) -> str | None:
     )
 
 
+class UnreadFieldWarning(UserWarning):
+    """A field was given a value that no member of the run reads (see `unread_fields`)."""
+
+
+# A field of the multiplier's rule and the gain without which nothing reads it: the rate's
+# schedule scales K_i (lagrange_lr), the proportional term's smoothing feeds K_p, the
+# derivative's smoothing and delay feed K_d.
+UNREAD_WITHOUT = {
+    "lagrange_lr_final": "lagrange_lr",
+    "pid_delta_p_ema_alpha": "pid_kp",
+    "pid_delta_d_ema_alpha": "pid_kd",
+    "pid_d_delay": "pid_kd",
+}
+
+
+def unread_fields(configs: Sequence[Config]) -> list[tuple[str, Any, str]]:
+    """(field, a value given, gain) for each field of `UNREAD_WITHOUT` that some member sets
+    away from its default while no member reads it: in every member and constraint where it
+    differs from its default, its gain is 0. A value that another member of the same sweep
+    reads counts as read."""
+    defaults = {f.name: f.default for f in dataclasses.fields(Config)}
+    out = []
+    for name, gain in UNREAD_WITHOUT.items():
+        given, read = None, False
+        for config in configs:
+            k = config.num_costs
+            value = np.broadcast_to(np.asarray(getattr(config, name), np.float64), (k,))
+            gains = np.broadcast_to(np.asarray(getattr(config, gain), np.float64), (k,))
+            changed = value != np.float64(defaults[name])
+            if changed.any() and given is None:
+                given = getattr(config, name)
+            read |= bool((changed & (gains != 0)).any())
+        if given is not None and not read:
+            out.append((name, given, gain))
+    return out
+
+
+def unread_fields_note(configs: Sequence[Config]) -> str | None:
+    """The warning a run of `configs` gives for `unread_fields`, or None when there are none."""
+    found = unread_fields(configs)
+    if not found:
+        return None
+    parts = [f"{name}={value!r} has no effect while {gain} is 0" for name, value, gain in found]
+    gains = list(dict.fromkeys(g for *_, g in found))
+    return (
+        "; ".join(parts)
+        + f" (set {' and '.join(gains)} to use {'them' if len(found) > 1 else 'it'})"
+    )
+
+
 def static_field_names() -> list[str]:
     return [f.name for f in dataclasses.fields(Config) if f.metadata["static"]]
 

@@ -28,11 +28,13 @@ from rcpo_jax.compiling import compiled, enable_compilation_cache, member_shardi
 from rcpo_jax.config import (
     Config,
     EnvDefaultsWarning,
+    UnreadFieldWarning,
     check_field_names,
     field_names,
     foreign_defaults_note,
     stack_hyperparams,
     static_field_names,
+    unread_fields_note,
 )
 from rcpo_jax.envs.base import take_members
 from rcpo_jax.program import params_of
@@ -233,6 +235,9 @@ def run_members(
     note = foreign_defaults_note(config)
     if note:
         warnings.warn(note, EnvDefaultsWarning, stacklevel=3)
+    note = unread_fields_note(configs)
+    if note:
+        warnings.warn(note, UnreadFieldWarning, stacklevel=3)
     chunk = options.chunk_updates or default_chunk_updates(num_updates)
     directory = (
         RunDir(

@@ -2,6 +2,7 @@
 
 import math
 import re
+import warnings
 
 import pytest
 
@@ -145,6 +146,47 @@ def test_train_warns_about_another_envs_defaults_before_compiling(monkeypatch):
     with pytest.warns(EnvDefaultsWarning, match="cost_limit=-2.0 \\(preset: None\\)"):
         with pytest.raises(Compiled):
             rcpo_jax.train(config)
+
+
+def test_a_rule_field_no_member_reads_is_named_before_compiling(monkeypatch, capsys):
+    """A schedule or smoothing given while its gain is 0 (a half-typed PID rule) trains a run
+    that ignores it: train, sweep and the CLI say so before compiling; a value that another
+    member of the sweep reads is not warned about."""
+    from rcpo_jax import runner
+    from rcpo_jax.cli import main
+    from rcpo_jax.config import UnreadFieldWarning, unread_fields_note
+
+    class Compiled(Exception):
+        pass
+
+    def refuse(*args, **kwargs):
+        raise Compiled
+
+    monkeypatch.setattr(runner, "compiled", refuse)
+    half = Config(lagrange_lr_final=5.0, pid_delta_p_ema_alpha=0.0)
+    with pytest.warns(UnreadFieldWarning) as caught, pytest.raises(Compiled):
+        rcpo_jax.train(half)
+    assert str(caught[0].message) == (
+        "lagrange_lr_final=5.0 has no effect while lagrange_lr is 0; pid_delta_p_ema_alpha=0.0"
+        " has no effect while pid_kp is 0 (set lagrange_lr and pid_kp to use them)"
+    )
+    with pytest.warns(UnreadFieldWarning, match=r"^pid_d_delay=3 has no effect while pid_kd"):
+        with pytest.raises(Compiled):
+            rcpo_jax.sweep(Config(pid_d_delay=3, pid_kp=1.0), seed=[0, 1])
+    # Read by some member, or by one constraint of two: no warning.
+    assert unread_fields_note([half, half.replace(lagrange_lr=0.02, pid_kp=1.0)]) is None
+    two = Config(env="cartpole_position_angle", lagrange_lr_final=3.0, lagrange_lr=(0.0, 0.1))
+    assert unread_fields_note([two]) is None
+    assert unread_fields_note([Config.preset("halfcheetah-fast"), Config()]) is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnreadFieldWarning)
+        with pytest.raises(Compiled):
+            rcpo_jax.train(half.replace(lagrange_lr=0.02, pid_kp=1.0))
+    with pytest.raises(Compiled):
+        main(["train", "--total-timesteps", "2048", "--quiet", "--lagrange-lr-final", "5"])
+    assert "warning: lagrange_lr_final=5.0 has no effect while lagrange_lr is 0" in (
+        capsys.readouterr().err
+    )
 
 
 def test_every_registered_env_names_its_own_preset():

@@ -268,7 +268,7 @@ def test_a_sweep_over_gains_and_limits_compiles_once():
             lagrange_max=[5.0, float("inf")],
         )
         assert not [e for e in events if "compile" in e], events
-        rcpo_jax.sweep(config.replace(pid_d_delay=3), pid_kp=[0.5, 1.0])  # static: compiles
+        rcpo_jax.sweep(config.replace(pid_d_delay=3, pid_kd=0.1), pid_kp=[0.5, 1.0])  # static
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
     assert [e for e in events if "compile" in e]
