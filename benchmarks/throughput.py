@@ -300,6 +300,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
             "total_envs": total_envs,
             "train_sps": single["steps_per_s"],
             "compile_s": single["compile_s"],
+            "mjx_impl": cfg.resolved().mjx_impl,  # what "auto" chose here
         }
     )
     members = total_envs // cfg.num_envs
@@ -310,6 +311,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
             "total_envs": total_envs,
             "train_sps": swept["steps_per_s"],
             "compile_s": swept["compile_s"],
+            "mjx_impl": cfg.resolved().mjx_impl,  # what "auto" chose here
         }
     )
     for row in rows:

@@ -407,7 +407,7 @@ def profile(
         sampled_costs=np.array([s["cost_per_step_mean"] for s in sampled]),
         programs=[
             {
-                "config": config.to_dict(),
+                "config": result.config.to_dict(),  # as trained: mjx_impl resolved
                 "rules": ["fixed"] * bool(lambdas) + list(rules),
                 "axes": axes,
                 "compile_seconds": result.compile_seconds,

@@ -73,6 +73,8 @@ RULES = {
 def test_tiny_cartpole_profile_keeps_both_measures_of_several_rules(tmp_path):
     prof = rcpo_jax.profile(SMALL, [0.0, 1.0], seeds=1, learned=RULES, eval_episodes=2)
     result = prof.result
+    # The program's config as it trained (the JSON's record): "auto" resolved.
+    assert SMALL.mjx_impl == "auto" and prof.programs[0]["config"]["mjx_impl"] == "jax"
     assert (
         prof.rules == ["fixed", "fixed", *RULES] and prof.kinds == ["fixed"] * 2 + ["learned"] * 4
     )
