@@ -293,6 +293,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
             "compile_s": t_first - start,
         }
     ]
+    impl = cfg.resolved().mjx_impl  # what "auto" chose here, recorded in this library's rows
     single = sweep_rate(cfg.replace(num_envs=total_envs), 1, args.updates, args.repeats)
     rows.append(
         {
@@ -300,7 +301,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
             "total_envs": total_envs,
             "train_sps": single["steps_per_s"],
             "compile_s": single["compile_s"],
-            "mjx_impl": cfg.resolved().mjx_impl,  # what "auto" chose here
+            "mjx_impl": impl,
         }
     )
     members = total_envs // cfg.num_envs
@@ -311,7 +312,7 @@ def brax_section(args, total_envs: int) -> list[dict]:
             "total_envs": total_envs,
             "train_sps": swept["steps_per_s"],
             "compile_s": swept["compile_s"],
-            "mjx_impl": cfg.resolved().mjx_impl,  # what "auto" chose here
+            "mjx_impl": impl,
         }
     )
     for row in rows:

@@ -713,9 +713,9 @@ def unread_fields(configs: Sequence[Config]) -> list[tuple[str, Any, str]]:
     for name, gain in UNREAD_WITHOUT.items():
         given, read = None, False
         for config in configs:
-            k = config.num_costs
-            value = np.broadcast_to(np.asarray(getattr(config, name), np.float64), (k,))
-            gains = np.broadcast_to(np.asarray(getattr(config, gain), np.float64), (k,))
+            # one value per constraint (pid_d_delay: one for all)
+            value = np.asarray(_comparable(config, name), np.float64)
+            gains = np.asarray(_comparable(config, gain), np.float64)
             changed = value != np.float64(defaults[name])
             if changed.any() and given is None:
                 given = getattr(config, name)
