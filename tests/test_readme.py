@@ -10,12 +10,12 @@ import glob
 import importlib.util
 import os
 import re
+import runpy
 import shlex
-import subprocess
 import sys
+import warnings
 
 import pytest
-from isolation import child_env
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PAGES = ["README.md", *sorted(os.path.relpath(p, ROOT) for p in glob.glob(f"{ROOT}/docs/*.md"))]
@@ -44,15 +44,6 @@ def bash_lines(page: str) -> list[str]:
     return lines
 
 
-@pytest.fixture(scope="module")
-def env() -> dict[str, str]:
-    """The examples' environment: the session's compilation cache (isolation.child_env).
-
-    The pages use the same small configs on purpose, so most programs compile once here.
-    """
-    return child_env()
-
-
 def _hooks():
     spec = importlib.util.spec_from_file_location("docs_hooks", f"{ROOT}/scripts/docs_hooks.py")
     module = importlib.util.module_from_spec(spec)
@@ -69,28 +60,48 @@ def test_the_pages_have_examples_and_mark_them():
     assert marks <= {"", "runnable", "not-run"}, marks  # a misspelt marker would run or hide
 
 
+@pytest.fixture
+def in_a_fresh_folder(tmp_path, monkeypatch):
+    """A page's examples run as a user's script would, in this test's process (which holds the
+    session's compiled programs: the pages use the same small configs on purpose, and an
+    interpreter's start and `import rcpo_jax` cost about 3 s a page here): in a fresh folder,
+    with the env registry, the warnings filters and sys.argv put back after. The module's
+    real entry point, `python -m rcpo_jax`, runs in a process of its own in
+    test_cli_and_io.py."""
+    from rcpo_jax import envs
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["page.py"])
+    monkeypatch.setattr(envs, "_REGISTRY", dict(envs._REGISTRY))
+    with warnings.catch_warnings():
+        yield tmp_path
+
+
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("page", [p for p in PAGES if python_script(p)])
-def test_python_examples_run(page, tmp_path, env):
-    script = tmp_path / "page.py"
+def test_python_examples_run(page, in_a_fresh_folder):
+    script = in_a_fresh_folder / "page.py"
     script.write_text(python_script(page))
-    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=550)  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-4000:]
+    runpy.run_path(str(script), run_name="__main__")  # fresh globals, as `python page.py`
 
 
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("page", [p for p in PAGES if bash_lines(p)])
-def test_command_line_examples_run(page, tmp_path, env):
+def test_command_line_examples_run(page, in_a_fresh_folder, capsys):
+    from rcpo_jax import cli
+
     for command in bash_lines(page):
         if command == ACTIVATE:
             continue
         argv = shlex.split(command)
         assert argv[:3] == ["python", "-m", "rcpo_jax"], command
-        proc = subprocess.run([sys.executable, *argv[1:]], cwd=tmp_path, env=env,
-                              capture_output=True, text=True, timeout=300)  # fmt: skip
-        assert proc.returncode == 0, (command, proc.stderr[-4000:])
-        assert "Traceback" not in proc.stderr, (command, proc.stderr[-4000:])
+        try:
+            code = cli.main(argv[3:])
+        except SystemExit as exit_:  # argparse's --help and the CLI's errors exit
+            code = exit_.code
+        err = capsys.readouterr().err
+        assert code in (0, None), (command, code, err[-4000:])
+        assert "Traceback" not in err, (command, err[-4000:])
 
 
 def test_command_line_examples_say_which_python():
