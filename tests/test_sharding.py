@@ -1,4 +1,4 @@
-"""A sweep sharded over 4 (forced) CPU devices equals the unsharded one; uneven counts pad."""
+"""A sweep sharded over 4 (forced) CPU devices equals the unsharded one; an uneven count pads."""
 
 import json
 import subprocess
@@ -26,7 +26,9 @@ SCRIPT = textwrap.dedent(
     assert jax.device_count() == 4
     config = rcpo_jax.Config(total_timesteps=8 * 32 * 6, num_envs=8, num_steps=32)
     out = {}
-    for members in (3, 6):  # neither divides 4: padded to 4 (one per device) and 8 (two)
+    # 5 does not divide 4: padded to 8, two a device, so that device 2 holds a member and a
+    # pad and device 3 pads only, the two cases padding has (one program each way)
+    for members in (5,):
         axes = dict(seed=list(range(members)),
                     lagrange_init=[0.5 * i for i in range(members)],
                     lagrange_lr=[0.02 if i % 2 else 0.0 for i in range(members)])
@@ -36,17 +38,23 @@ SCRIPT = textwrap.dedent(
                "differ": [], "compared": 0}
         per = -(-members // 4)  # members on each device
         for start in range(0, members, per):
-            part = {k: v[start:start + per] for k, v in axes.items()}
+            # a device's members, filled to `per` by another seed where the runner pads: the
+            # same batch (sweep refuses two equal members; a member's result does not depend
+            # on another's values, only on the batch's size)
+            real = min(per, members - start)
+            part = {k: v[start:start + real] + v[start + real - 1:start + real] * (per - real)
+                    for k, v in axes.items()}
+            part["seed"] = part["seed"][:real] + [100 + i for i in range(per - real)]
             local = rcpo_jax.sweep(config, devices=jax.devices()[:1], **part)
             for k, values in local.metrics.items():
                 row["compared"] += 1
-                if not np.array_equal(sharded.metrics[k][start:start + per], values,
+                if not np.array_equal(sharded.metrics[k][start:start + real], values[:real],
                                       equal_nan=values.dtype.kind == "f"):
                     row["differ"].append([start, k])
-            mine = jax.tree.map(lambda x: np.asarray(x)[start:start + per], sharded.params)
+            mine = jax.tree.map(lambda x: np.asarray(x)[start:start + real], sharded.params)
             for a, b in zip(jax.tree.leaves(mine), jax.tree.leaves(local.params)):
                 row["compared"] += 1
-                if not np.array_equal(a, np.asarray(b)):
+                if not np.array_equal(a, np.asarray(b)[:real]):
                     row["differ"].append([start, "params"])
         out[members] = row
     sharding = member_sharding(jax.devices())
@@ -69,7 +77,7 @@ def test_sharded_sweep_equals_unsharded(tmp_path):
     line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")][-1]
     out = json.loads(line[len("RESULT ") :])
     assert out["spec"] in ("P('members',)", "PartitionSpec('members',)")
-    for members in ("3", "6"):
+    for members in ("5",):
         row = out[members]
         assert row["shape"] == [int(members), 6]
         assert row["state_members"] == int(members)
