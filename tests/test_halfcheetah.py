@@ -220,6 +220,18 @@ def _by_hand(policy, transform: str, limit: float, seeds=(0, 1)):
     return np.array(rows)
 
 
+def _reading_z(params):
+    """The tiny run's policy with an 18th input, Saute's z, weighted as its first observation
+    (a Saute policy reads [obs, z]; training one would compile a HalfCheetah program for
+    weights that this comparison does not need): z then moves the actions."""
+    actor = jax.tree.map(lambda x: x, params["actor"])
+    first = actor["params"]["MLP_0"]["Dense_0"]
+    first["kernel"] = jnp.concatenate([first["kernel"], first["kernel"][:1]], axis=0)
+    stats = params["obs_stats"]
+    grown = stats.replace(mean=jnp.append(stats.mean, 0.0), m2=jnp.append(stats.m2, stats.count))
+    return {**params, "actor": actor, "obs_stats": grown}
+
+
 @pytest.mark.timeout(600)
 def test_env_transforms_evaluate_on_mujoco_c_with_their_budget(tiny):
     """MuJoCo C evaluation keeps Saute's z and early termination's cost sum beside the
@@ -233,10 +245,8 @@ def test_env_transforms_evaluate_on_mujoco_c_with_their_budget(tiny):
     assert cost > 1e-4  # a torque cost every step
     # A budget of half the policy's cost per step: spent about halfway through an episode.
     early = base.replace(env_transform="early_terminated", cost_limit=cost / 2)
-    saute = base.replace(env_transform="saute", cost_limit=cost / 2, saute_gamma=1.0,
-                         total_timesteps=4 * 8)  # fmt: skip
-    trained = rcpo_jax.train(saute)  # its policy reads [obs, z]: 18 inputs
-    for config, params in ((early, tiny.params), (saute, trained.params)):
+    saute = base.replace(env_transform="saute", cost_limit=cost / 2, saute_gamma=1.0)
+    for config, params in ((early, tiny.params), (saute, _reading_z(tiny.params))):
         expected = _by_hand(Policy(config, params), config.env_transform, cost / 2)
         ret, spent, length = run_episodes(config, params, 2)
         np.testing.assert_array_equal(length, expected[:, 2])
