@@ -125,7 +125,8 @@ SECTIONS = {
     # second program (its own compile): about 200 s predicted.
     "profile_fine": (
         f"lambda_profile --preset halfcheetah-fast --lambdas {FINE_LAMBDAS} {FINE_RULES}",
-        f"lambda_profile {TOY} --lambdas 0.1 0.3 {FINE_RULES}"
+        # 3 fixed lambdas and 4 rules: 7 members, seed_figure's toy program (compiled once)
+        f"lambda_profile {TOY} --lambdas 0.1 0.2 0.3 {FINE_RULES}"
         " --rule lagrange_lr=0.05,pid_kp=1,pid_delta_p_ema_alpha=0",
         240, 0.6,
     ),

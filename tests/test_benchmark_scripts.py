@@ -86,7 +86,7 @@ def test_gpu_suite_runs_end_to_end_at_toy_size(tmp_path):
     assert found["velocity_table-"]["rows"][0]["row"] == "PPO-Lag"
     profile = found["lambda_profile-"]
     assert [m["rule"] for m in profile["means"]] == [
-        "fixed", "fixed", "RCPO lr=0.02", "RCPO lr=0.1", "PID K_i=0.02 K_p=0.2 K_d=0",
+        "fixed", "fixed", "fixed", "RCPO lr=0.02", "RCPO lr=0.1", "PID K_i=0.02 K_p=0.2 K_d=0",
         "lagrange_lr=0.05 pid_kp=1 pid_delta_p_ema_alpha=0", "PPO-Lag lr=0.02",
     ]  # fmt: skip
     assert [p["config"]["advantage"] for p in profile["programs"]] == ["penalized", "cost_critic"]
