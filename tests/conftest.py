@@ -159,29 +159,47 @@ def _run_heavy_tests_compile_optimised(request, monkeypatch):
     monkeypatch.setenv("XLA_FLAGS", flags)
 
 
-# The files that take longest go first (test time on 2 workers, this session's `--durations`,
-# benchmarks/NOTES.md): `--dist loadfile --no-loadscope-reorder` hands files to workers in
-# collection order (xdist's own reorder puts the files with the most tests first, which left
-# the adapters' and HalfCheetah's few long tests to the end, the other worker idle). Longest
-# first is the classic fix for that tail; every other file keeps its order.
-SLOWEST_FIRST = (  # 2026-12-22's `--durations=0` (benchmarks/NOTES.md, item 78)
-    "test_velocity_envs.py",
+# The units that take longest go first (test time on 2 workers, `--durations=0` of
+# 2026-12-23, benchmarks/NOTES.md item 92). `--dist loadgroup --no-loadscope-reorder` hands
+# each unit to a worker whole, in collection order: a unit is a file (its module fixtures and
+# compiled programs shared by its tests), except the velocity suite's file, one unit per env
+# (its compiled reset and step are shared per env, `built`): at 263 s the file was the
+# longest unit and the other worker's idle tail. xdist's own reorder puts the units with the
+# most tests first, which left the adapters' and HalfCheetah's few long tests to the end;
+# longest first is the classic fix for that tail. Everything else keeps its order.
+SLOWEST_FIRST = (
+    "test_velocity_envs.py::humanoid_velocity",
+    "test_velocity_envs.py::hopper_velocity",
+    "test_rundirs.py",
     "test_adapters.py",
+    "test_algorithms.py",
+    "test_benchmark_scripts.py",
     "test_halfcheetah.py",
     "test_trust_region.py",
-    "test_rundirs.py",
     "test_warp.py",
-    "test_benchmark_scripts.py",
-    "test_algorithms.py",
-    "test_readme.py",
     "test_cli_and_io.py",
     "test_cost_critic.py",
+    "test_velocity_envs.py::ant_velocity",
+    "test_velocity_envs.py::walker2d_velocity",
+    "test_velocity_envs.py::swimmer_velocity",
+    "test_velocity_envs.py::halfcheetah_velocity",
 )
+
+
+def _unit(item) -> str:
+    """The file, or for the velocity suite's tests of one env the file and that env."""
+    name = getattr(item, "callspec", None) and item.callspec.params.get("name")
+    if item.path.name == "test_velocity_envs.py" and name:
+        return f"{item.path.name}::{name}"
+    return item.path.name
 
 
 def pytest_collection_modifyitems(config, items):
     def rank(item):
-        name = item.path.name
-        return SLOWEST_FIRST.index(name) if name in SLOWEST_FIRST else len(SLOWEST_FIRST)
+        unit = _unit(item)
+        return SLOWEST_FIRST.index(unit) if unit in SLOWEST_FIRST else len(SLOWEST_FIRST)
 
-    items.sort(key=rank)  # stable: within a file and among the rest, the collected order
+    for item in items:
+        if "::" in _unit(item):  # its own unit; the rest of a file goes by the file
+            item.add_marker(pytest.mark.xdist_group(_unit(item)))
+    items.sort(key=rank)  # stable: within a unit and among the rest, the collected order
