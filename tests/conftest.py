@@ -199,7 +199,6 @@ def pytest_collection_modifyitems(config, items):
         unit = _unit(item)
         return SLOWEST_FIRST.index(unit) if unit in SLOWEST_FIRST else len(SLOWEST_FIRST)
 
-    for item in items:
-        if "::" in _unit(item):  # its own unit; the rest of a file goes by the file
-            item.add_marker(pytest.mark.xdist_group(_unit(item)))
+    for item in items:  # loadgroup sends an unmarked test alone: every test names its unit
+        item.add_marker(pytest.mark.xdist_group(_unit(item)))
     items.sort(key=rank)  # stable: within a unit and among the rest, the collected order
