@@ -104,6 +104,36 @@ def test_command_line_examples_run(page, in_a_fresh_folder, capsys):
         assert "Traceback" not in err, (command, err[-4000:])
 
 
+WRITES = ("--out", "--save", "--json")  # a CLI command's outputs, none of them overwritten
+
+
+def _cli_writes(command: str) -> list[str]:
+    """What a `python -m rcpo_jax ...` line creates: its outputs, and the run directory of a
+    train, sweep or profile started anew (a `--resume` goes on in its own)."""
+    argv = shlex.split(command)
+    made = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a in WRITES]
+    starts = len(argv) > 3 and argv[3] in ("train", "sweep", "profile") and "--resume" not in argv
+    return made + ([argv[argv.index("--run-dir") + 1]] if starts and "--run-dir" in argv else [])
+
+
+def test_no_example_writes_where_another_page_or_block_writes():
+    """The pages say to run their examples in the clone, one page after another: a path that
+    a command creates (the CLI never overwrites) must be no other example's, in any page's
+    commands or Python, or the second run refuses it (a new user's pass found the README's
+    Python plot and its CLI plot both writing runs/sweep.png). Outputs go under runs/."""
+    seen: dict[str, str] = {}
+    for page in PAGES:
+        for command in bash_lines(page):
+            for path in _cli_writes(command) if command != ACTIVATE else ():
+                assert path.startswith("runs/"), (page, command, path)
+                assert path not in seen, (path, page, seen.get(path))
+                seen[path] = page
+    for page in PAGES:
+        script = python_script(page)
+        clashes = [path for path in seen if f'"{path}"' in script or f"'{path}'" in script]
+        assert not clashes, (page, clashes)
+
+
 def test_command_line_examples_say_which_python():
     """A page's bash blocks use bare `python -m rcpo_jax` only after activating the venv."""
     for page in PAGES:
