@@ -124,7 +124,7 @@ def test_no_example_writes_where_another_page_or_block_writes():
     seen: dict[str, str] = {}
     for page in PAGES:
         for command in bash_lines(page):
-            for path in _cli_writes(command) if command != ACTIVATE else ():
+            for path in _cli_writes(command):  # none for the activate line
                 assert path.startswith("runs/"), (page, command, path)
                 assert path not in seen, (path, page, seen.get(path))
                 seen[path] = page
