@@ -52,16 +52,26 @@ def member_sharding(devices: Sequence[jax.Device]) -> NamedSharding | None:
     return NamedSharding(Mesh(np.asarray(devices), ("members",)), PartitionSpec("members"))
 
 
-_COMPILED: dict[tuple, tuple[Any, Any, float]] = {}
+_COMPILED: dict[tuple, tuple[Any, Any]] = {}
 
 
 def state_shapes(config: Config, num_members: int, devices: Sequence[jax.Device]) -> Any:
     """Shapes, dtypes and shardings of an M-member TrainState, without compiling anything."""
-    static = config.static_only()
-    program = make_program(static, members=num_members)
+    static = config.program_only()
+    program = make_program(static, chunk_updates=1, members=num_members)
     shapes = jax.eval_shape(jax.vmap(program.init), stack_hyperparams([static] * num_members))
     sharding = member_sharding(devices)  # None: the default device
     return jax.tree.map(lambda s: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=sharding), shapes)
+
+
+def scan_length(chunk_updates: int) -> int:
+    """The compiled chunk's length for a chunk of `chunk_updates`: the next power of two.
+
+    The program skips the updates past `num_active`, so one compilation serves every chunk
+    up to its length: runs of other lengths (whose default chunk is a tenth of the run)
+    share it. A skipped update costs one `lax.cond` and returns zeros that the host drops.
+    """
+    return 1 << (chunk_updates - 1).bit_length()
 
 
 def compiled(
@@ -73,17 +83,21 @@ def compiled(
 ):
     """(init, run, compile_seconds) compiled for `num_members` members, cached per static config.
 
-    Traced fields are arguments, so any two configs with the same static fields share one
-    compilation; the second call costs no compile time. The program is built from the
-    static fields alone (`config.static_only()`), the same thing the cache key holds. With
-    several `devices` the member axis is sharded over them (`num_members` must divide
-    evenly: the runner pads).
+    `run(state, hp, num_active)` performs `num_active` updates, at most
+    `scan_length(chunk_updates)`. Traced fields are arguments, so any two configs with the
+    same static fields share one compilation; the second call costs no compile time
+    (`compile_seconds` is 0.0: it is what this call spent compiling). So do runs of other lengths
+    (`total_timesteps` is read from `hp.num_updates`) and chunks of the same `scan_length`.
+    The program is built from the static fields alone (`config.program_only()`), the same
+    thing the cache key holds. With several `devices` the member axis is sharded over them
+    (`num_members` must divide evenly: the runner pads).
     """
     devices = tuple(devices or jax.devices()[:1])
-    static = config.static_only()
-    key = (static.static_key(), chunk_updates, num_members, freeze_diverged, devices)
+    static = config.program_only()
+    length = scan_length(chunk_updates)
+    key = (static.static_key(), length, num_members, freeze_diverged, devices)
     if key not in _COMPILED:
-        program = make_program(static, chunk_updates, freeze_diverged, num_members)
+        program = make_program(static, length, freeze_diverged, num_members)
         hp = stack_hyperparams([static] * num_members)
         sharding = member_sharding(devices)
         vmapped_init = jax.vmap(program.init)
@@ -105,5 +119,6 @@ def compiled(
         init = init_fn.lower(hp).compile()
         state_shape = jax.eval_shape(vmapped_init, hp)
         run = run_fn.lower(state_shape, hp, jnp.int32(0)).compile()
-        _COMPILED[key] = (init, run, time.perf_counter() - start)
-    return _COMPILED[key]
+        _COMPILED[key] = (init, run)
+        return init, run, time.perf_counter() - start
+    return (*_COMPILED[key], 0.0)

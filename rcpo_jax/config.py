@@ -134,11 +134,15 @@ NON_NEGATIVE = Interval(0.0, math.inf)
 BOOL = OneOf((True, False))
 
 
-def _static(default: Any, help: str, allowed: Any = None) -> Any:
-    """A static field: `allowed` (OneOf, Interval, ...) is what validation accepts."""
+def _static(default: Any, help: str, allowed: Any = None, in_program: bool = True) -> Any:
+    """A static field: `allowed` (OneOf, Interval, ...) is what validation accepts.
+
+    `in_program=False`: one value per run (never a sweep axis), which the compiled program
+    reads as a number rather than being shaped by it, so changing it compiles nothing.
+    """
     kind = type(default)
     metadata = {"static": True, "help": help, "type": kind, "allowed": allowed}
-    return dataclasses.field(default=default, metadata=metadata)
+    return dataclasses.field(default=default, metadata={**metadata, "in_program": in_program})
 
 
 def _traced(default: Any, help: str, allowed: Any = None, kind: type | None = None) -> Any:
@@ -164,7 +168,11 @@ class Config:
         "cartpole", "registered environment name (see rcpo_jax.envs.names())", Registered()
     )
     total_timesteps: int = _static(
-        500_000, "environment steps per member (all envs together)", POSITIVE_INT
+        500_000,
+        "environment steps per member (all envs together); not compiled in: a run of "
+        "another length reuses the program",
+        POSITIVE_INT,
+        in_program=False,  # the program reads num_updates from HyperParams
     )
     num_envs: int = _static(8, "parallel environments per member", POSITIVE_INT)
     num_steps: int = _static(128, "steps per environment in each rollout", POSITIVE_INT)
@@ -442,8 +450,15 @@ class Config:
         return Config(**fields)
 
     def static_key(self) -> tuple:
-        """The static fields as a hashable key: two configs with the same key share a program."""
+        """The static fields as a hashable key: two configs with the same key can be one sweep."""
         return tuple((name, getattr(self, name)) for name in static_field_names())
+
+    def program_only(self) -> Config:
+        """`static_only()` with the static fields the program does not read (total_timesteps)
+        at a placeholder: two configs with the same `program_only()` share a compiled program.
+        """
+        static = self.static_only()
+        return static.replace(total_timesteps=static.batch_size)
 
     @property
     def learns_multiplier(self) -> bool:
@@ -464,10 +479,11 @@ class Config:
         return env_class(self.env).num_costs
 
     def hyperparams(self) -> HyperParams:
-        """The traced fields as arrays, ready to stack into a sweep.
+        """The traced fields as arrays, ready to stack into a sweep, and the run's length.
 
         Per-constraint fields are scalars for a one-constraint env and `[num_costs]` vectors
-        (a scalar broadcast) otherwise.
+        (a scalar broadcast) otherwise. `num_updates` (int32) is the one value a sweep's
+        members share; the schedules read it, so a run's length is not compiled in.
         """
         values = {name: getattr(self, name) for name in traced_field_names()}
         values["cost_limit"] = self.effective_cost_limit
@@ -479,7 +495,7 @@ class Config:
                 out[name] = jnp.broadcast_to(value, (self.num_costs,)).reshape(shape)
             else:
                 out[name] = jnp.asarray(value, jnp.uint32 if name == "seed" else jnp.float32)
-        return HyperParams(**out)
+        return HyperParams(**out, num_updates=jnp.int32(self.num_updates))
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-friendly dict of every field."""
@@ -523,7 +539,11 @@ class Config:
 
 @struct.dataclass
 class HyperParams:
-    """The traced hyperparameters of one run; a sweep stacks them along a leading member axis."""
+    """The traced hyperparameters of one run; a sweep stacks them along a leading member axis.
+
+    One field per traced Config field, and `num_updates`: the run's length, which the
+    learning-rate anneal and the multiplier rate's schedule read (the same for every member).
+    """
 
     seed: Any
     actor_lr: Any
@@ -553,6 +573,7 @@ class HyperParams:
     target_kl: Any
     cg_damping: Any
     backtrack_coeff: Any
+    num_updates: Any
 
 
 def field_names() -> list[str]:
@@ -740,6 +761,11 @@ def unread_fields_note(configs: Sequence[Config]) -> str | None:
 
 def static_field_names() -> list[str]:
     return [f.name for f in dataclasses.fields(Config) if f.metadata["static"]]
+
+
+def field_in_program(name: str) -> bool:
+    """Whether the compiled program is shaped by a field (every static one but total_timesteps)."""
+    return {f.name: f.metadata.get("in_program", True) for f in dataclasses.fields(Config)}[name]
 
 
 def traced_field_names() -> list[str]:

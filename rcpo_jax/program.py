@@ -168,7 +168,7 @@ def _optimizers(config: Config, hp: HyperParams, update: jax.Array | int = 0):
     """The three Adams at update `update`'s rates (0-based): with `anneal_lr`, each base rate
     times 1 - update / num_updates, once per update however many steps it takes (OmniSafe's
     linear_lr_decay steps its scheduler once per epoch)."""
-    fraction = 1.0 - update / config.num_updates if config.anneal_lr else 1.0
+    fraction = 1.0 - update / hp.num_updates if config.anneal_lr else 1.0
     return (
         ppo.adam(hp.actor_lr * fraction),
         ppo.adam(hp.critic_lr * fraction),
@@ -189,18 +189,19 @@ def make_program(
 ) -> Program:
     """Build `init` and `run` for a config; `run` performs up to `chunk_updates` updates.
 
-    Only the static fields of `config` are read. With `freeze_diverged`, a member whose
-    update produced a non-finite loss or parameter keeps its last finite state (flagged
-    `finite=False`) instead of taking the update. `members`: how many members the program
-    will be vmapped over, where known (MuJoCo Warp sizes its shared buffers for members x
-    num_envs worlds; `acting.make_env`).
+    Only the static fields of `config` are read, and not its `total_timesteps`: the run's
+    length is `hp.num_updates`, so runs of any length share the program. With
+    `freeze_diverged`, a member whose update produced a non-finite loss or parameter keeps
+    its last finite state (flagged `finite=False`) instead of taking the update. `members`:
+    how many members the program will be vmapped over, where known (MuJoCo Warp sizes its
+    shared buffers for members x num_envs worlds; `acting.make_env`).
     """
-    config = config.static_only()
+    chunk_updates = config.num_updates if chunk_updates is None else chunk_updates
+    config = config.program_only()  # the run's length arrives as hp.num_updates
     worlds = None if members is None else members * config.num_envs
     env = acting.make_env(config, worlds=worlds)
     actor, critic = acting.make_networks(config, env)
     cost_critic = acting.make_cost_critic(config, env)
-    chunk_updates = config.num_updates if chunk_updates is None else chunk_updates
     discrete = env.discrete
     num_envs, num_steps = config.num_envs, config.num_steps
     deployed_apply = acting.policy_apply(config, env)  # constraint_policy='deployed'
@@ -369,7 +370,7 @@ def make_program(
             discrete,
         )
         learner, info = update(state.learner, batch, update_key, hp, constraint)
-        progress = state.update / config.num_updates  # the multiplier rate's schedule
+        progress = state.update / hp.num_updates  # the multiplier rate's schedule
         multiplier = lagrange.update(
             state.lagrange, estimate, hp, config.lagrange_optimizer, progress
         )

@@ -22,6 +22,8 @@ class Result:
     `metrics[name]` is `[num_updates]` (train) or `[members, num_updates]` (sweep);
     `params` holds the actor and critic parameters and the observation statistics;
     `state` the whole final TrainState (for `load_run`'s, its newest checkpoint's, or None);
+    `compile_seconds` what this call spent compiling (0.0 when its program was compiled
+    already in this process, e.g. by an earlier run of the same static fields);
     `run_seconds` the training time after compilation (periodic evaluations left out).
     """
 

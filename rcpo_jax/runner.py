@@ -30,6 +30,7 @@ from rcpo_jax.config import (
     EnvDefaultsWarning,
     UnreadFieldWarning,
     check_field_names,
+    field_in_program,
     field_names,
     foreign_defaults_note,
     stack_hyperparams,
@@ -135,8 +136,13 @@ def check_axes(config: Config, axes: dict[str, Sequence[Any]]) -> list[Config]:
     check_field_names(axes, options=[f.name for f in dataclasses.fields(RunOptions)])
     for name, values in axes.items():
         if name in static_field_names():
+            why = (
+                "it shapes the program"
+                if field_in_program(name)
+                else "one value per run: every member trains as long"
+            )
             raise ValueError(
-                f"{name}: is a static field (it shapes the program) and cannot be a sweep axis; "
+                f"{name}: is a static field ({why}) and cannot be a sweep axis; "
                 f"traced fields are {[n for n in field_names() if n not in static_field_names()]}"
             )
         if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:

@@ -45,6 +45,8 @@ def config_table() -> str:
     for field in dataclasses.fields(Config):
         meta = field.metadata
         kind = "static" if meta["static"] else "traced"
+        if not meta.get("in_program", True):
+            kind += ", compiles nothing"
         if meta.get("per_constraint"):
             kind += ", per constraint"
         allowed = meta.get("allowed")

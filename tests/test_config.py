@@ -72,6 +72,9 @@ def test_sweep_axis_errors_before_compiling():
     config = Config(total_timesteps=2048)
     with pytest.raises(ValueError, match="num_envs: is a static field"):
         rcpo_jax.sweep(config, num_envs=[4, 8])
+    # Not compiled in, but one per run: every member's metrics are num_updates long.
+    with pytest.raises(ValueError, match=r"total_timesteps: is a static field \(one value per"):
+        rcpo_jax.sweep(config, total_timesteps=[2048, 4096])
     with pytest.raises(ValueError, match="sweep axes: must all have the same length"):
         rcpo_jax.sweep(config, seed=[0, 1], actor_lr=[1e-3])
     with pytest.raises(ValueError, match="gamma: must be in"):

@@ -38,9 +38,13 @@ def test_no_recompilation_across_chunks():
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:
         rcpo_jax.sweep(SMALL, chunk_updates=3, seed=[5, 6], lagrange_init=[0.5, 0.0])
+        # A chunk of 4 runs in the same compiled chunk (4 updates long, one skipped by 3's),
+        # and so does a run of another length (total_timesteps is not compiled in).
+        longer = SMALL.replace(total_timesteps=3 * SMALL.total_timesteps)
+        rcpo_jax.sweep(longer, chunk_updates=4, seed=[5, 6], lagrange_init=[0.5, 0.0])
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
-    # 4 chunks (3 + 3 + 3 + 1): none of them compiled anything.
+    # 4 chunks (3 + 3 + 3 + 1), then 8 (4 x 7 + 2): none of them compiled anything.
     assert not [e for e in events if "compile" in e], events
     # Positive control: the listener does see compilations, e.g. of another chunk size (one
     # no other test uses: programs are cached per process, and tests share processes).

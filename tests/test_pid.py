@@ -178,15 +178,37 @@ def test_the_rate_schedule_by_hand():
 @pytest.mark.parametrize("final", [0.0, 3.0])
 def test_the_rate_schedule_over_a_run_matches_a_loop_over_its_estimates(final):
     config = SMALL.replace(lagrange_lr=0.05, lagrange_lr_final=final, lagrange_init=0.2)
-    metrics = rcpo_jax.train(config).metrics
-    lam, alpha, n = 0.2, config.effective_cost_limit, config.num_updates
-    expected = []
-    for k, c in enumerate(metrics["constraint"]):
-        if not np.isnan(c):  # an update without a finished episode leaves lambda
-            lam = max(0.0, lam + 0.05 * (1 + (final - 1) * k / n) * (c - alpha))
-        expected.append(lam)
-    assert len(set(np.round(expected, 6))) > 5  # lambda moved
+
+    def replayed(metrics, n):
+        lam, alpha, expected = 0.2, config.effective_cost_limit, []
+        for k, c in enumerate(metrics["constraint"]):
+            if not np.isnan(c):  # an update without a finished episode leaves lambda
+                lam = max(0.0, lam + 0.05 * (1 + (final - 1) * k / n) * (c - alpha))
+            expected.append(lam)
+        assert len(set(np.round(expected, 6))) > 5  # lambda moved
+        return expected
+
+    metrics = rcpo_jax.train(config).metrics  # 12 updates, chunks of 2
+    expected = replayed(metrics, config.num_updates)
     np.testing.assert_allclose(metrics["lagrange_multiplier"], expected, rtol=1e-5, atol=1e-6)
+    if final == 3.0:  # a run of another length shares the program and reads its own length
+        longer = config.replace(total_timesteps=2 * config.total_timesteps)
+        events = []
+
+        def listener(event, duration, **kwargs):
+            events.append(event)
+
+        jax.monitoring.register_event_duration_secs_listener(listener)
+        try:
+            result = rcpo_jax.train(longer, chunk_updates=2)
+        finally:
+            jax.monitoring.unregister_event_duration_listener(listener)
+        assert not [e for e in events if "compile" in e], events
+        assert result.compile_seconds == 0.0  # and says so
+        long = result.metrics
+        assert len(long["constraint"]) == 24
+        expected = replayed(long, 24)
+        np.testing.assert_allclose(long["lagrange_multiplier"], expected, rtol=1e-5, atol=1e-6)
     if final == 0.0:  # the schedule reads the run's update count, not the chunk's
         chunked = rcpo_jax.train(config, chunk_updates=5).metrics
         np.testing.assert_array_equal(
