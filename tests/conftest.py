@@ -194,18 +194,6 @@ def _unit(item) -> str:
     return item.path.name
 
 
-def pytest_xdist_auto_num_workers(config):
-    """`-n auto`: one worker more than the cores this process may use (pyproject caps it at 4).
-
-    A worker leaves its core idle while it waits on a child process or reads a program back
-    from the disk cache: on 2 cores, 2 workers kept 1.72 cores busy (user time over wall,
-    the clean-clone CI of 2026-12-23). Measured on this 2-core machine the same hour
-    (benchmarks/NOTES.md item 94): 2 workers 830 s, 3 workers 743 s, 4 workers 792 s.
-    """
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return (cores or 1) + 1
-
-
 def pytest_collection_modifyitems(config, items):
     def rank(item):
         unit = _unit(item)
