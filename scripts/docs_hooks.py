@@ -46,7 +46,7 @@ def config_table() -> str:
         meta = field.metadata
         kind = "static" if meta["static"] else "traced"
         if not meta.get("in_program", True):
-            kind += ", compiles nothing"
+            kind += ", not compiled in"
         if meta.get("per_constraint"):
             kind += ", per constraint"
         allowed = meta.get("allowed")
