@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from compiles import compile_events
 from extras import extra
 
 import rcpo_jax
@@ -230,16 +231,12 @@ def test_lambda_sweep_on_wrapped_envs_compiles_once(gymnax_pair):
     config = Config(env=name, total_timesteps=8 * 16 * 2, num_envs=8, num_steps=16)
     first = rcpo_jax.sweep(config, lagrange_init=[0.0, 0.5, 2.0])
     assert first.metrics["lagrange_multiplier"][:, -1].tolist() == [0.0, 0.5, 2.0]
-    events = []
-    listener = lambda event, duration, **kw: events.append(event)  # noqa: E731
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with compile_events() as compiles:
         again = rcpo_jax.sweep(config, lagrange_init=[1.0, 3.0, 4.0], lagrange_lr=[0.1, 0, 0])
-        assert not [e for e in events if "compile" in e], events
+    assert not compiles, compiles
+    with compile_events() as compiles:
         rcpo_jax.sweep(config.replace(num_steps=8), lagrange_init=[1.0])  # static: compiles
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
-    assert [e for e in events if "compile" in e]
+    assert compiles
     assert np.isfinite(again.metrics["episode_return"]).all()
 
 

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from compiles import compile_events
 
 import rcpo_jax
 from rcpo_jax import Config, acting, first_order, networks, ppo, updates
@@ -472,10 +473,7 @@ def test_each_algorithm_holds_a_binary_limit(held, name):
 def test_a_sweep_over_focops_hyperparameters_compiles_once():
     config = TINY.replace(**ALGORITHMS["FOCOPS"])
     rcpo_jax.sweep(config, progress=False, seed=[0, 1], focops_lam=[1.5, 3.0])
-    compiles = []
-    listener = lambda event, duration, **kw: compiles.append(event)  # noqa: E731
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with compile_events() as compiles:
         other = rcpo_jax.sweep(
             config,
             progress=False,
@@ -483,9 +481,7 @@ def test_a_sweep_over_focops_hyperparameters_compiles_once():
             focops_eta=[0.01, 0.05],
             lagrange_lr=[0.0, 0.1],
         )
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
-    assert not [e for e in compiles if "compile" in e], compiles
+    assert not compiles, compiles
     assert np.all(np.isfinite(other.metrics["policy_loss"]))
 
 

@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from compiles import compile_events
 from isolation import child_env
 
 import rcpo_jax
@@ -29,31 +30,20 @@ def assert_trees_equal(a, b):
 
 
 def test_no_recompilation_across_chunks():
-    events = []
-
-    def listener(event, duration, **kwargs):
-        events.append(event)
-
     rcpo_jax.sweep(SMALL, chunk_updates=3, **AXES)  # compile once here
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with compile_events() as compiles:
         rcpo_jax.sweep(SMALL, chunk_updates=3, seed=[5, 6], lagrange_init=[0.5, 0.0])
         # A chunk of 4 runs in the same compiled chunk (4 updates long, one skipped by 3's),
         # and so does a run of another length (total_timesteps is not compiled in).
         longer = SMALL.replace(total_timesteps=3 * SMALL.total_timesteps)
         rcpo_jax.sweep(longer, chunk_updates=4, seed=[5, 6], lagrange_init=[0.5, 0.0])
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
     # 4 chunks (3 + 3 + 3 + 1), then 8 (4 x 7 + 2): none of them compiled anything.
-    assert not [e for e in events if "compile" in e], events
+    assert not compiles, compiles
     # Positive control: the listener does see compilations, e.g. of another chunk size (one
     # no other test uses: programs are cached per process, and tests share processes).
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with compile_events() as compiles:
         rcpo_jax.sweep(SMALL, chunk_updates=7, seed=[5, 6], lagrange_init=[0.5, 0.0])
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
-    assert [e for e in events if "compile" in e]
+    assert compiles
 
 
 def test_logs_are_written_and_parse_back(tmp_path):

@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from compiles import compile_events
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -193,17 +194,9 @@ def test_the_rate_schedule_over_a_run_matches_a_loop_over_its_estimates(final):
     np.testing.assert_allclose(metrics["lagrange_multiplier"], expected, rtol=1e-5, atol=1e-6)
     if final == 3.0:  # a run of another length shares the program and reads its own length
         longer = config.replace(total_timesteps=2 * config.total_timesteps)
-        events = []
-
-        def listener(event, duration, **kwargs):
-            events.append(event)
-
-        jax.monitoring.register_event_duration_secs_listener(listener)
-        try:
+        with compile_events() as compiles:
             result = rcpo_jax.train(longer, chunk_updates=2)
-        finally:
-            jax.monitoring.unregister_event_duration_listener(listener)
-        assert not [e for e in events if "compile" in e], events
+        assert not compiles, compiles
         assert result.compile_seconds == 0.0  # and says so
         long = result.metrics
         assert len(long["constraint"]) == 24
@@ -276,10 +269,7 @@ def test_two_constraints_each_multiplier_follows_its_own_violation():
 def test_a_sweep_over_gains_and_limits_compiles_once():
     config = SMALL.replace(env="cartpole_position_angle", lagrange_lr=0.05)
     rcpo_jax.sweep(config, pid_kp=[0.0, 0.1], cost_limit=[(-2.0, 0.05), (-1.0, 0.1)])
-    events = []
-    listener = lambda event, duration, **kw: events.append(event)  # noqa: E731
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with compile_events() as compiles:
         rcpo_jax.sweep(
             config,
             pid_kp=[0.5, 1.0],
@@ -289,11 +279,10 @@ def test_a_sweep_over_gains_and_limits_compiles_once():
             cost_limit=[(-1.5, 0.02), (0.0, 0.2)],
             lagrange_max=[5.0, float("inf")],
         )
-        assert not [e for e in events if "compile" in e], events
+    assert not compiles, compiles
+    with compile_events() as compiles:
         rcpo_jax.sweep(config.replace(pid_d_delay=3, pid_kd=0.1), pid_kp=[0.5, 1.0])  # static
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
-    assert [e for e in events if "compile" in e]
+    assert compiles
 
 
 @pytest.mark.parametrize(

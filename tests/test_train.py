@@ -5,6 +5,7 @@ import dataclasses
 import jax
 import numpy as np
 import pytest
+from compiles import compile_events
 
 import rcpo_jax
 from rcpo_jax import Config, envs
@@ -88,24 +89,16 @@ def test_sweep_member_equals_single_run_and_compiles_once():
     np.testing.assert_array_equal(swept.metrics["lagrange_multiplier"][1], 0.5)
     np.testing.assert_array_equal(swept.metrics["lagrange_multiplier"][2], 2.0)
 
-    compiles = []
-    listener = lambda event, duration, **kw: compiles.append(event)  # noqa: E731
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with compile_events() as compiles:
         other = rcpo_jax.sweep(
             config, seed=[7, 8, 9], actor_lr=[1e-3, 3e-4, 1e-4], gamma=[0.9, 0.95, 0.99]
         )
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
-    assert not [e for e in compiles if "compile" in e], compiles
+    assert not compiles, compiles
     assert not np.array_equal(other.metrics["episode_return"], swept.metrics["episode_return"])
     # Positive control: a static change (the rollout length) does compile.
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with compile_events() as compiles:
         rcpo_jax.sweep(config.replace(num_steps=16), seed=[7, 8, 9])
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
-    assert [e for e in compiles if "compile" in e]
+    assert compiles
 
 
 def test_chunked_equals_single_chunk():

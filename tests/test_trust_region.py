@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from compiles import compile_events
 from jax.flatten_util import ravel_pytree
 
 import rcpo_jax
@@ -546,10 +547,7 @@ def test_each_trust_region_algorithm_trains_finite_and_holds_a_binary_limit():
 def test_a_sweep_over_trust_region_hyperparameters_compiles_once():
     config = _config("CPO", total_timesteps=8 * 64 * 4)
     first = rcpo_jax.sweep(config, seed=[0, 1], target_kl=[0.01, 0.02])
-    compiles = []
-    listener = lambda event, duration, **kw: compiles.append(event)  # noqa: E731
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
+    with compile_events() as compiles:
         other = rcpo_jax.sweep(
             config,
             seed=[0, 1],
@@ -557,9 +555,7 @@ def test_a_sweep_over_trust_region_hyperparameters_compiles_once():
             cg_damping=[0.01, 0.5],
             backtrack_coeff=[0.5, 0.9],
         )
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
-    assert not [e for e in compiles if "compile" in e], compiles
+    assert not compiles, compiles
     assert not np.array_equal(first.metrics["approx_kl"], other.metrics["approx_kl"])
     assert np.all(other.metrics["approx_kl"][0] <= 0.003)
 
