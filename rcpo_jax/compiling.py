@@ -85,12 +85,12 @@ def compiled(
 
     `run(state, hp, num_active)` performs `num_active` updates, at most
     `scan_length(chunk_updates)`. Traced fields are arguments, so any two configs with the
-    same static fields share one compilation; the second call costs no compile time
-    (`compile_seconds` is 0.0: it is what this call spent compiling). So do runs of other lengths
+    same static fields share one compilation, and so do runs of other lengths
     (`total_timesteps` is read from `hp.num_updates`) and chunks of the same `scan_length`.
-    The program is built from the static fields alone (`config.program_only()`), the same
-    thing the cache key holds. With several `devices` the member axis is sharded over them
-    (`num_members` must divide evenly: the runner pads).
+    A call that finds its program compiled costs no compile time: `compile_seconds` is what
+    this call spent compiling, 0.0 then. The program is built from the static fields alone
+    (`config.program_only()`), the same thing the cache key holds. With several `devices`
+    the member axis is sharded over them (`num_members` must divide evenly: the runner pads).
     """
     devices = tuple(devices or jax.devices()[:1])
     static = config.program_only()
