@@ -58,8 +58,10 @@ def test_auto_is_warp_on_a_gpu_with_warp_lang_and_jax_elsewhere(monkeypatch):
 
 def _rollout(impl: str, worlds: int, steps: int):
     """Obs, reward, cost and done of `worlds` envs from the same resets under the same
-    actions, with 4-step episodes so that every world auto-resets during the roll."""
-    env = envs.make(ENV, impl=impl, max_episode_steps=4)
+    actions, with 4-step episodes so that every world auto-resets during the roll. Warp's
+    contact buffer is sized for those worlds, as training sizes it (`acting.make_env`): the
+    default's 32,768 worlds took about 1 s a step here, against 0.2 s."""
+    env = envs.make(ENV, impl=impl, max_episode_steps=4, warp_max_worlds=worlds)
     timestep = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), worlds))
     step = jax.jit(jax.vmap(env.step))
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, worlds, env.action_size))
