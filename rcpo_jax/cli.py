@@ -391,7 +391,8 @@ def _add_run_flags(p: argparse.ArgumentParser, sweep: bool, defaults=None) -> No
         type=int,
         default=None,
         help="updates per chunk, one progress row each (default: about a tenth of the run); "
-        "the compiled chunk is the next power of two long, so chunks up to it share it",
+        "the compiled chunk is the next power of two long (at least 8), so chunks up to it "
+        "share it",
     )
     g.add_argument("--run-dir", default=None, help="directory for logs, checkpoints and policy")
     g.add_argument(

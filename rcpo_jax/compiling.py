@@ -64,14 +64,20 @@ def state_shapes(config: Config, num_members: int, devices: Sequence[jax.Device]
     return jax.tree.map(lambda s: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=sharding), shapes)
 
 
+# The shortest compiled chunk: chunks of 1 to 8 updates (the default chunk, a tenth of the run,
+# for every run of up to 80 updates) share one program.
+MIN_SCAN_LENGTH = 8
+
+
 def scan_length(chunk_updates: int) -> int:
-    """The compiled chunk's length for a chunk of `chunk_updates`: the next power of two.
+    """The compiled chunk's length for a chunk of `chunk_updates`: the next power of two, at
+    least `MIN_SCAN_LENGTH`.
 
     The program skips the updates past `num_active`, so one compilation serves every chunk
     up to its length: runs of other lengths (whose default chunk is a tenth of the run)
     share it. A skipped update costs one `lax.cond` and returns zeros that the host drops.
     """
-    return 1 << (chunk_updates - 1).bit_length()
+    return max(MIN_SCAN_LENGTH, 1 << (chunk_updates - 1).bit_length())
 
 
 def compiled(

@@ -170,7 +170,8 @@ class Config:
     total_timesteps: int = _static(
         500_000,
         "environment steps per member (all envs together); not compiled in: a run of "
-        "another length reuses the program if its chunk rounds up to the same power of two",
+        "another length reuses the program if its chunk rounds up to the same compiled length "
+        "(the next power of two, at least 8)",
         POSITIVE_INT,
         in_program=False,  # the program reads num_updates from HyperParams
     )

@@ -441,7 +441,8 @@ def sweep(
     Args:
         config: the Config every member starts from.
         chunk_updates: updates per chunk, one progress row each (default: about a tenth of
-            the run); one compiled chunk, the next power of two long, serves every chunk.
+            the run); one compiled chunk, the next power of two long and at least 8,
+            serves every chunk.
         progress: False (quiet), True or 'table' (a row per chunk), 'bar' (tqdm).
         on_chunk: `callback(steps, metrics)` after every chunk, with the chunk's metrics.
         run_dir: directory for the config, `metrics.jsonl`, checkpoints and the final policy.

@@ -33,16 +33,18 @@ def test_no_recompilation_across_chunks():
     rcpo_jax.sweep(SMALL, chunk_updates=3, **AXES)  # compile once here
     with compile_events() as compiles:
         rcpo_jax.sweep(SMALL, chunk_updates=3, seed=[5, 6], lagrange_init=[0.5, 0.0])
-        # A chunk of 4 runs in the same compiled chunk (4 updates long, one skipped by 3's),
-        # and so does a run of another length (total_timesteps is not compiled in).
+        # A chunk of 4 runs in the same compiled chunk (8 updates long, the shortest: 5
+        # skipped by 3's, 4 by 4's), and so does a run of another length (total_timesteps
+        # is not compiled in).
         longer = SMALL.replace(total_timesteps=3 * SMALL.total_timesteps)
         rcpo_jax.sweep(longer, chunk_updates=4, seed=[5, 6], lagrange_init=[0.5, 0.0])
     # 4 chunks (3 + 3 + 3 + 1), then 8 (4 x 7 + 2): none of them compiled anything.
     assert not compiles, compiles
-    # Positive control: the listener does see compilations, e.g. of another chunk size (one
-    # no other test uses: programs are cached per process, and tests share processes).
+    # Positive control: the listener does see compilations, e.g. of a chunk past 8 (compiled
+    # 16 long, which no other test uses for these members: programs are cached per process,
+    # and tests share processes).
     with compile_events() as compiles:
-        rcpo_jax.sweep(SMALL, chunk_updates=7, seed=[5, 6], lagrange_init=[0.5, 0.0])
+        rcpo_jax.sweep(SMALL, chunk_updates=9, seed=[5, 6], lagrange_init=[0.5, 0.0])
     assert compiles
 
 
