@@ -120,17 +120,26 @@ def project_root_stays_clean():
     assert not left, f"the tests left {left} in the project root"
 
 
+# The envs whose compiled training programs a worker keeps from module to module (a few MB
+# each, against hundreds for an MJX one).
+KEPT_ENVS = frozenset({"cartpole", "binary_bandit"})
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_programs():
-    """Free every compiled program after each test module. An xdist worker otherwise holds all
-    it compiled (rcpo_jax's program cache and JAX's own) for the whole session, MJX programs
-    among them: twice, late in a clean-clone run on the 2-core, 24 GiB CI machine, a worker
-    aborted inside XLA (compiling, then serialising for the disk cache). The disk cache keeps
-    a later module's recompile of the same program cheap."""
+    """Free the compiled programs of the larger envs after each test module. An xdist worker
+    otherwise holds all it compiled (rcpo_jax's program cache and JAX's own) for the whole
+    session, MJX programs among them: twice, late in a clean-clone run on the 2-core, 24 GiB
+    CI machine, a worker aborted inside XLA (compiling, then serialising for the disk cache).
+    The disk cache keeps a later module's recompile of the same program cheaper (a tiny
+    CartPole one about 2.2 s against 5). The training programs of the small plain-JAX envs
+    (`KEPT_ENVS`: the tiny runs of most test files) stay for the worker's later modules, which
+    then compile nothing for them."""
     yield
     from rcpo_jax import compiling
 
-    compiling._COMPILED.clear()
+    for key in [key for key in compiling._COMPILED if dict(key[0])["env"] not in KEPT_ENVS]:
+        del compiling._COMPILED[key]
     jax.clear_caches()
 
 
