@@ -148,7 +148,8 @@ def _run_heavy_tests_compile_optimised(request, monkeypatch):
     """A test marked `run_heavy` (it runs its programs long enough for their speed to count)
     compiles at XLA level RUN_HEAVY_XLA_LEVEL: every compile of its process through the
     options jax derives for it, and its children through XLA_FLAGS. Programs held from an
-    earlier test of the module are reused as they are; a level the user set is kept."""
+    earlier test (of the module, or of the worker for `KEPT_ENVS`) are reused as they are; a
+    level the user set is kept."""
     if request.node.get_closest_marker("run_heavy") is None or not LEVEL_SET_HERE:
         return
     from jax._src import compiler  # where every jit and AOT compile takes its options
