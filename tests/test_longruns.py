@@ -16,6 +16,7 @@ from isolation import child_env
 
 import rcpo_jax
 from rcpo_jax import Config, envs
+from rcpo_jax.compiling import scan_length
 from rcpo_jax.envs.cartpole import CartPole
 from rcpo_jax.rundir import ConfigMismatchError, read_log
 from rcpo_jax.runner import DivergenceError
@@ -38,8 +39,12 @@ def test_no_recompilation_across_chunks():
         # is not compiled in).
         longer = SMALL.replace(total_timesteps=3 * SMALL.total_timesteps)
         rcpo_jax.sweep(longer, chunk_updates=4, seed=[5, 6], lagrange_init=[0.5, 0.0])
-    # 4 chunks (3 + 3 + 3 + 1), then 8 (4 x 7 + 2): none of them compiled anything.
+        # So do chunks of 1 and of 8, the shortest compiled chunk's both ends.
+        rcpo_jax.sweep(SMALL, chunk_updates=1, seed=[5, 6], lagrange_init=[0.5, 0.0])
+        rcpo_jax.sweep(SMALL, chunk_updates=8, seed=[5, 6], lagrange_init=[0.5, 0.0])
+    # 4 chunks (3 + 3 + 3 + 1), 8 (4 x 7 + 2), 10 and 2 (8 + 2): none compiled anything.
     assert not compiles, compiles
+    assert [scan_length(n) for n in (1, 2, 5, 8, 9, 16, 17)] == [8, 8, 8, 8, 16, 16, 32]
     # Positive control: the listener does see compilations, e.g. of a chunk past 8 (compiled
     # 16 long, which no other test uses for these members: programs are cached per process,
     # and tests share processes).
