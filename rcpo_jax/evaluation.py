@@ -88,7 +88,8 @@ def evaluate(
     simulator; "mujoco" runs the episodes on MuJoCo's C simulator through Gymnasium instead
     (HalfCheetah envs; see `rcpo_jax.reference`). Each dict's `"simulator"` says what
     simulated the episodes: "jax" (CartPole and other pure-JAX envs), "mjx", "brax-<backend>"
-    or "mujoco".
+    or "mujoco", and its `"actions"` how the policy acted: "mode" (its most likely action, the
+    default) or "sampled" (`deterministic=False`, as in training).
 
     Each dict also holds `episodes`, `return_mean`, `return_std`, `cost_mean` (the mean of each
     episode's cost sum, Safety-Gymnasium's episode cost), `cost_per_step_mean` and
@@ -129,8 +130,15 @@ def evaluate(
         fn = _episodes_fn(acting.acting_only(config), num_episodes, bool(deterministic), None)
         rows = [summarize(fn(params, jax.random.PRNGKey(seed)))]
     where = "mujoco" if simulator == "mujoco" else own
+    actions = "mode" if deterministic else "sampled"
     rows = [
-        {**label, "simulator": where, **row, **_against_limit(row, config, axes, label)}
+        {
+            **label,
+            "simulator": where,
+            "actions": actions,
+            **row,
+            **_against_limit(row, config, axes, label),
+        }
         for label, row in zip(labels, rows, strict=True)
     ]
     return rows if members is not None else rows[0]

@@ -63,13 +63,18 @@ def test_cli_eval_of_a_sweep_member_names_its_sweep_values(tiny_sweep, tmp_path,
 
 
 def test_evaluation_names_the_simulator_that_ran_the_episodes(tiny_result, tmp_path, capsys):
-    assert rcpo_jax.evaluate(tiny_result, num_episodes=1)["simulator"] == "jax"
+    default = rcpo_jax.evaluate(tiny_result, num_episodes=1)
+    assert default["simulator"] == "jax" and default["actions"] == "mode"
     assert rcpo_jax.evaluate(tiny_result, num_episodes=1, simulator="jax")["simulator"] == "jax"
+    sampled = rcpo_jax.evaluate(tiny_result, num_episodes=1, deterministic=False)
+    assert sampled["actions"] == "sampled"
     with pytest.raises(ValueError, match="simulator: 'cartpole' is simulated in 'jax', not MJX"):
         rcpo_jax.evaluate(tiny_result, simulator="mjx")
     path = tiny_result.save(str(tmp_path / "policy"))
     assert main(["eval", "--policy", path, "--episodes", "1"]) == 0
     assert json.loads(capsys.readouterr().out)["simulator"] == "jax"
+    assert main(["eval", "--policy", path, "--episodes", "1", "--stochastic"]) == 0
+    assert json.loads(capsys.readouterr().out)["actions"] == "sampled"
     from rcpo_jax.envs import env_class
 
     assert env_class("halfcheetah").simulator == "mjx"
