@@ -141,8 +141,14 @@ def _static(default: Any, help: str, allowed: Any = None, in_program: bool = Tru
     reads as a number rather than being shaped by it, so changing it compiles nothing.
     """
     kind = type(default)
-    metadata = {"static": True, "help": help, "type": kind, "allowed": allowed}
-    return dataclasses.field(default=default, metadata={**metadata, "in_program": in_program})
+    metadata = {
+        "static": True,
+        "help": help,
+        "type": kind,
+        "allowed": allowed,
+        "in_program": in_program,
+    }
+    return dataclasses.field(default=default, metadata=metadata)
 
 
 def _traced(default: Any, help: str, allowed: Any = None, kind: type | None = None) -> Any:

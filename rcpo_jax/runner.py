@@ -31,10 +31,10 @@ from rcpo_jax.config import (
     UnreadFieldWarning,
     check_field_names,
     field_in_program,
-    field_names,
     foreign_defaults_note,
     stack_hyperparams,
     static_field_names,
+    traced_field_names,
     unread_fields_note,
 )
 from rcpo_jax.envs.base import take_members
@@ -143,7 +143,7 @@ def check_axes(config: Config, axes: dict[str, Sequence[Any]]) -> list[Config]:
             )
             raise ValueError(
                 f"{name}: is a static field ({why}) and cannot be a sweep axis; "
-                f"traced fields are {[n for n in field_names() if n not in static_field_names()]}"
+                f"traced fields are {traced_field_names()}"
             )
         if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:
             raise ValueError(f"{name}: a sweep axis must be a non-empty list (got {values!r})")

@@ -36,7 +36,7 @@ def _code(value: object) -> str:
 
 def config_table() -> str:
     """One row per Config field: name, static or traced, default, allowed values, doc."""
-    from rcpo_jax.config import Config
+    from rcpo_jax.config import Config, field_in_program
 
     rows = [
         "| field | kind | default | allowed | what it is |",
@@ -45,7 +45,7 @@ def config_table() -> str:
     for field in dataclasses.fields(Config):
         meta = field.metadata
         kind = "static" if meta["static"] else "traced"
-        if not meta.get("in_program", True):
+        if not field_in_program(field.name):
             kind += ", not compiled in"
         if meta.get("per_constraint"):
             kind += ", per constraint"
